@@ -1,0 +1,283 @@
+"""The Hill three-element fibre law (SPEC section 1): scalar numba kernels.
+
+This is the one implementation of the law in the project; the FE material in
+``fullfem`` calls these kernels. Every kernel takes the packed parameter vector
+``p`` of :meth:`surrogate.params.FibreParams.packed` (stresses in kPa, rates in 1/s).
+
+Conventions
+-----------
+- ``lf``: fibre (PE) stretch lambda_f = l / L0; ``lm``: CE stretch lambda_m;
+  ``ls``: SE stretch lambda_s = ((1+k) lf - lm) / k.
+- ``r``: CE stretch rate d(lambda_m)/dt in 1/s, negative when shortening.
+- Stresses are nominal (force per undeformed area), kPa.
+
+Force-velocity
+--------------
+Concentric (rmax < r <= 0), the source's Hill hyperbola with u = r / rmax:
+``f_v = (1 - u) / (1 + k_c u)``; ``f_v = 0`` for r <= rmax.
+
+Eccentric (r > 0): the lengthening branch of Thelen (2003, J Biomech Eng
+125:70-77, eq. 7), inverted to give force from velocity, with Thelen's curvature
+A_f = 1/k_c so that it joins the concentric branch, and asymptote f_len
+(``fv_ecc_max``, Thelen's default 1.8). With c = 2 (1 + k_c) r / |rmax|:
+``f_v = (f_len - 1 + c f_len) / (f_len - 1 + c)``. f_v is continuous and strictly
+increasing for r > rmax; its slope at r = 0+ is twice the concentric slope.
+
+CE update
+---------
+:func:`ce_update` is the backward-Euler step of the CE: it solves
+``P_SE(lambda_s) = P0 a f_l(lm) f_v((lm - lm_old)/dt)`` for the new lm. The
+residual is strictly decreasing on the bracket [lm_old + rmax dt, (1+k) lf - k]
+whenever ``alpha beta / k > P0 f_len max|f_l'|`` (checked in FibreParams), so the
+solution is unique; it is found by Newton safeguarded with bisection. Where the
+equation leaves lm undetermined (a f_l = 0 with the SE slack) the update takes
+the limit a -> 0+: the SE just at its slack length if the CE can get there at
+its maximal rate, otherwise the CE shortening at rmax.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .params import ALPHA, BETA, FECC, K, KC, LMIN, LOPT, P0, RMAX
+
+# Convergence of the CE update: |residual| <= RES_TOL * P0.
+RES_TOL = 1e-13
+MAX_ITER = 200
+
+
+@njit(cache=True)
+def activation(t, t0, t1, S, a0=0.0, a1=1.0):
+    """f_a(t) of SPEC section 1: rise from a0 after t0, decay after t1 (t, t0, t1 in s)."""
+    if t <= t0:
+        return a0
+    if t <= t1:
+        return a0 + (a1 - a0) * (1.0 - math.exp(-S * (t - t0)))
+    h1 = 1.0 - math.exp(-S * (t1 - t0))
+    return a0 + (a1 - a0) * h1 * math.exp(-S * (t - t1))
+
+
+@njit(cache=True)
+def f_l(lm, p):
+    """Force-length factor and its derivative d f_l / d lm.
+
+    Written as y exp((1 - y^2)/2) with y = (lm - lmin)/(lopt - lmin), which is the
+    SPEC formula rearranged; 0 for lm <= lmin, maximum 1 at lm = lopt.
+    """
+    w = p[LOPT] - p[LMIN]
+    y = (lm - p[LMIN]) / w
+    if y <= 0.0:
+        return 0.0, 0.0
+    e = math.exp(0.5 * (1.0 - y * y))
+    return y * e, (1.0 - y * y) * e / w
+
+
+@njit(cache=True)
+def f_v(r, p):
+    """Force-velocity factor and its derivative d f_v / d r (r in 1/s)."""
+    rmax = p[RMAX]
+    kc = p[KC]
+    if r <= 0.0:
+        if r <= rmax:
+            return 0.0, 0.0
+        u = r / rmax
+        d = 1.0 + kc * u
+        return (1.0 - u) / d, (1.0 + kc) / (-rmax * d * d)
+    fl_ = p[FECC]
+    s = 2.0 * (1.0 + kc) / (-rmax)
+    c = s * r
+    d = fl_ - 1.0 + c
+    return (fl_ - 1.0 + c * fl_) / d, s * (fl_ - 1.0) * (fl_ - 1.0) / (d * d)
+
+
+@njit(cache=True)
+def f_v_inverse(fv, p):
+    """CE stretch rate r (1/s) at which f_v(r) = fv; rmax for fv <= 0, +inf for fv >= f_len."""
+    rmax = p[RMAX]
+    kc = p[KC]
+    if fv <= 0.0:
+        return rmax
+    if fv <= 1.0:
+        return rmax * (1.0 - fv) / (1.0 + kc * fv)
+    fl_ = p[FECC]
+    if fv >= fl_:
+        return math.inf
+    c = (fl_ - 1.0) * (fv - 1.0) / (fl_ - fv)
+    return c * (-rmax) / (2.0 * (1.0 + kc))
+
+
+@njit(cache=True)
+def p_se(ls, p):
+    """SE stress (kPa) and d P_SE / d lambda_s; slack (0) for lambda_s <= 1."""
+    if ls <= 1.0:
+        return 0.0, 0.0
+    e = math.exp(p[ALPHA] * (ls - 1.0))
+    return p[BETA] * (e - 1.0), p[ALPHA] * p[BETA] * e
+
+
+@njit(cache=True)
+def p_se_inverse(stress, p):
+    """SE stretch at which P_SE = stress (kPa, >= 0)."""
+    if stress <= 0.0:
+        return 1.0
+    return 1.0 + math.log1p(stress / p[BETA]) / p[ALPHA]
+
+
+@njit(cache=True)
+def p_pe(lf, p):
+    """PE stress 4 P0 (lf - 1)^2 (kPa) for lf > 1, and its derivative."""
+    if lf <= 1.0:
+        return 0.0, 0.0
+    d = lf - 1.0
+    return 4.0 * p[P0] * d * d, 8.0 * p[P0] * d
+
+
+@njit(cache=True)
+def _ce_residual(x, c, lm_old, dt, a, p):
+    """R(x) = P_SE - P_CE at CE increment x = lm - lm_old, and dP_SE/dls, dP_CE/dx."""
+    k = p[K]
+    se, dse = p_se((c - x) / k, p)
+    fl, dfl = f_l(lm_old + x, p)
+    fv, dfv = f_v(x / dt, p)
+    ap0 = a * p[P0]
+    ce = ap0 * fl * fv
+    dce = ap0 * (dfl * fv + fl * dfv / dt)
+    return se - ce, dse, dce
+
+
+@njit(cache=True)
+def ce_update(lf, lm_old, dt, a, p):
+    """Backward-Euler CE update at fibre stretch ``lf`` (new time).
+
+    Parameters
+    ----------
+    lf : fibre stretch at the new time
+    lm_old : CE stretch at the old time
+    dt : time step, s (> 0)
+    a : activation f_a at the new time, in [0, 1]
+    p : packed fibre parameters
+
+    Returns
+    -------
+    lm : new CE stretch
+    stress : fibre stress P_PE(lf) + P_SE(lambda_s), kPa
+    dstress : d stress / d lf consistent with the update, kPa
+    iters : Newton iterations used, or -1 if the update did not converge
+
+    Examples
+    --------
+    >>> from surrogate.params import load_fibre_params
+    >>> p = load_fibre_params()["fast"].packed()
+    >>> lm, s, ds, it = ce_update(1.0, 0.9031, 1.0, 1.0, p)
+    >>> round(s / 145.0, 3)
+    0.998
+    """
+    k = p[K]
+    pe, dpe = p_pe(lf, p)
+    if a < 0.0:
+        a = 0.0
+    c = (1.0 + k) * lf - lm_old          # lambda_s = (c - x) / k
+    xlo = p[RMAX] * dt                   # CE at its maximal shortening rate
+    xhi = c - k                          # SE at its slack length
+    if xlo >= xhi:                       # SE slack even at maximal shortening
+        return lm_old + xlo, pe, dpe, 0
+    rhi, dse, dce = _ce_residual(xhi, c, lm_old, dt, a, p)
+    if rhi >= 0.0:                       # a f_l = 0: limit a -> 0+, SE just slack
+        return lm_old + xhi, pe, dpe, 0
+    # Start from the isometric (x = 0) or the bracket midpoint.
+    x = 0.0 if (xlo < 0.0 < xhi) else 0.5 * (xlo + xhi)
+    lo = xlo
+    hi = xhi
+    it = 0
+    converged = False
+    tol = RES_TOL * p[P0]
+    while it < MAX_ITER:
+        it += 1
+        res, dse, dce = _ce_residual(x, c, lm_old, dt, a, p)
+        if abs(res) <= tol:
+            converged = True
+            break
+        if res > 0.0:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= 4e-16 * max(abs(lo), abs(hi)):
+            converged = abs(res) <= 1e3 * tol
+            break
+        dres = -dse / k - dce
+        xn = x - res / dres if dres < 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        x = xn
+    se, dse, dce = _ce_residual(x, c, lm_old, dt, a, p)
+    # Series stiffness of SE (d P_SE/d lf = dse (1+k)/k) and CE (dce): consistent tangent.
+    se_stress = p_se((c - x) / k, p)[0]
+    if dse <= 0.0:
+        dser = 0.0
+    else:
+        dser = (1.0 + k) * dse * dce / (dse + k * dce)
+    return lm_old + x, pe + se_stress, dpe + dser, it if converged else -1
+
+
+@njit(cache=True)
+def steady_unit(lf, v, a, p):
+    """Steady state of one unit at fibre stretch ``lf`` moving at ``v`` = d(lf)/dt (L0/s).
+
+    At steady motion the SE stretch is constant, so the CE rate is r = (1+k) v and
+    P_SE(lambda_s) = P0 a f_l(lm) f_v(r) with lm = (1+k) lf - k lambda_s.
+
+    Returns
+    -------
+    stress : fibre stress P_PE + P_SE, kPa
+    lm : CE stretch
+    """
+    k = p[K]
+    pe = p_pe(lf, p)[0]
+    fv = f_v((1.0 + k) * v, p)[0]
+    cap = a * p[P0] * fv                  # CE force per unit f_l
+    lm_slack = (1.0 + k) * lf - k
+    if cap <= 0.0:
+        return pe, lm_slack
+    # Newton on h(ls) = ls - 1 - log1p(cap f_l(lm) / beta) / alpha, h' >= 1 - k cap max|f_l'| / (alpha beta) > 0.
+    ls = p_se_inverse(cap * f_l(lm_slack, p)[0], p)
+    for _ in range(50):
+        lm = (1.0 + k) * lf - k * ls
+        fl, dfl = f_l(lm, p)
+        q = cap * fl
+        h = ls - 1.0 - math.log1p(q / p[BETA]) / p[ALPHA]
+        dh = 1.0 + k * cap * dfl / (p[ALPHA] * (p[BETA] + q))
+        step = h / dh
+        ls -= step
+        if abs(step) <= 1e-15:
+            break
+    if ls < 1.0:
+        ls = 1.0
+    lm = (1.0 + k) * lf - k * ls
+    return pe + p_se(ls, p)[0], lm
+
+
+@njit(cache=True)
+def isometric_equilibrium(p, lf=1.0, a=1.0):
+    """CE stretch and fibre stress (kPa) of the isometric steady state at ``lf``."""
+    s, lm = steady_unit(lf, 0.0, a, p)
+    return lm, s
+
+
+@njit(cache=True)
+def ce_rate(lm, lf, a, p):
+    """State-derivative form: d(lambda_m)/dt at CE stretch ``lm`` and fibre stretch ``lf``.
+
+    Inverts f_v at f_v = P_SE / (P0 a f_l(lm)). Returns rmax when the SE is slack and
+    +inf where the CE cannot hold the SE force (a f_l = 0 with P_SE > 0, or
+    P_SE >= f_len P0 a f_l): the explicit form is singular there; use
+    :func:`ce_update` (always well posed) in stiff or passive conditions.
+    """
+    k = p[K]
+    se = p_se(((1.0 + k) * lf - lm) / k, p)[0]
+    if se <= 0.0:
+        return p[RMAX]
+    cap = a * p[P0] * f_l(lm, p)[0]
+    if cap <= 0.0:
+        return math.inf
+    return f_v_inverse(se / cap, p)

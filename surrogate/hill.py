@@ -173,6 +173,16 @@ def ce_update(lf, lm_old, dt, a, p):
     >>> round(s / 145.0, 3)
     0.998
     """
+    x, stress, dstress, iters = ce_increment(lf, lm_old, dt, a, p)
+    return lm_old + x, stress, dstress, iters
+
+
+@njit(cache=True)
+def ce_increment(lf, lm_old, dt, a, p):
+    """:func:`ce_update` returning the CE increment x = lm - lm_old instead of lm.
+
+    The increment keeps full relative precision at tiny dt (lm_old + x may not).
+    """
     k = p[K]
     pe, dpe = p_pe(lf, p)
     if a < 0.0:
@@ -181,10 +191,10 @@ def ce_update(lf, lm_old, dt, a, p):
     xlo = p[RMAX] * dt                   # CE at its maximal shortening rate
     xhi = c - k                          # SE at its slack length
     if xlo >= xhi:                       # SE slack even at maximal shortening
-        return lm_old + xlo, pe, dpe, 0
+        return xlo, pe, dpe, 0
     rhi, dse, dce = _ce_residual(xhi, c, lm_old, dt, a, p)
     if rhi >= 0.0:                       # a f_l = 0: limit a -> 0+, SE just slack
-        return lm_old + xhi, pe, dpe, 0
+        return xhi, pe, dpe, 0
     # Start from the isometric (x = 0) or the bracket midpoint.
     x = 0.0 if (xlo < 0.0 < xhi) else 0.5 * (xlo + xhi)
     lo = xlo
@@ -217,7 +227,7 @@ def ce_update(lf, lm_old, dt, a, p):
         dser = 0.0
     else:
         dser = (1.0 + k) * dse * dce / (dse + k * dce)
-    return lm_old + x, pe + se_stress, dpe + dser, it if converged else -1
+    return x, pe + se_stress, dpe + dser, it if converged else -1
 
 
 @njit(cache=True)

@@ -26,7 +26,16 @@ from typing import Mapping
 
 import numpy as np
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+def _find_data_dir() -> Path:
+    """``data/`` beside the packages (source checkout, editable install) or under sys.prefix."""
+    import sys
+    here = Path(__file__).resolve().parent.parent / "data"
+    if (here / "fibre_params.toml").is_file():
+        return here
+    return Path(sys.prefix) / "share" / "fibre-fem-hill" / "data"
+
+
+DATA_DIR = _find_data_dir()
 DEFAULT_PARAMS_FILE = DATA_DIR / "fibre_params.toml"
 
 # Layout of the packed float64 vector the numba kernels take (one row per unit).

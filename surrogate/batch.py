@@ -1,0 +1,195 @@
+"""Musculoskeletal API: many multi-Hill bundles evaluated at once (numba, parallel).
+
+A :class:`MuscleBatch` holds ``B`` bundles built from the same ``n`` unit types
+(e.g. fast and slow) with per-bundle area fractions ``fractions`` (B, n). Every
+method is vectorised over bundles and runs in parallel over them.
+
+Units
+-----
+Normalised (the default): length as stretch l/L0, velocity in L0/s (positive when
+*lengthening*, the OpenSim fibre-velocity convention), stress in kPa, or divided by
+P0 for a normalised force. SI: ``length_m = stretch * L0_m``, ``velocity_m_per_s =
+v * L0_m``, ``force_N = stress_kPa * 1e3 * area_m2``; :meth:`MuscleBatch.force_N`
+does the conversion.
+
+Two forms of the dynamics are offered:
+
+- the state-derivative form ``d(lambda_m)/dt = g(lambda_m, length, activation)``
+  (:meth:`ce_rate`) for the user's own ODE integrator, explicit and singular where
+  the CE cannot hold the SE force (zero activation): use a minimum activation;
+- the implicit step (:meth:`ce_step`), the backward-Euler update of the FE stage,
+  well posed for every input including zero activation.
+
+Examples
+--------
+>>> import numpy as np
+>>> from surrogate import load_parameter_set
+>>> from surrogate.batch import MuscleBatch
+>>> ps = load_parameter_set()
+>>> slow = np.linspace(0.2, 0.8, 4)
+>>> m = MuscleBatch([ps["fast"], ps["slow"]], np.c_[1 - slow, slow])
+>>> s = m.steady_stress(np.ones(4), np.zeros(4), np.ones(4))
+>>> bool(np.all((s > 129) & (s < 145)))
+True
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numba import njit, prange
+
+from .hill import ce_rate, ce_update, steady_unit
+from .params import FibreParams, ParameterError, pack
+from .timestep import solve_stretch_for_stress
+
+
+@njit(parallel=True, cache=True)
+def steady_stress_units(lf, v, a, P, idx, out):
+    """out[i] = steady stress (kPa) of unit type idx[i] at (lf[i], v[i], a[i])."""
+    for i in prange(lf.shape[0]):
+        out[i] = steady_unit(lf[i], v[i], a[i], P[idx[i]])[0]
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _steady_bundles(lf, v, a, P, phi, out):
+    for b in prange(lf.shape[0]):
+        s = 0.0
+        for j in range(P.shape[0]):
+            s += phi[b, j] * steady_unit(lf[b], v[b], a[b], P[j])[0]
+        out[b] = s
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _ce_rate_bundles(lm, lf, a, P, out):
+    for b in prange(lm.shape[0]):
+        for j in range(P.shape[0]):
+            out[b, j] = ce_rate(lm[b, j], lf[b], a[b], P[j])
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _ce_step_bundles(lm_old, lf, dt, a, P, phi, lm_new, stress, dstress, iters):
+    for b in prange(lm_old.shape[0]):
+        s = 0.0
+        ds = 0.0
+        worst = 0
+        for j in range(P.shape[0]):
+            lm, sj, dsj, it = ce_update(lf[b], lm_old[b, j], dt, a[b], P[j])
+            lm_new[b, j] = lm
+            s += phi[b, j] * sj
+            ds += phi[b, j] * dsj
+            worst = -1 if (it < 0 or worst < 0) else max(worst, it)
+        stress[b] = s
+        dstress[b] = ds
+        iters[b] = worst
+
+
+@njit(parallel=True, cache=True)
+def _stress_step_bundles(target, lf_guess, lm_old, dt, a, P, phi, lf_new, lm_new, iters):
+    n = P.shape[0]
+    for b in prange(lm_old.shape[0]):
+        us = np.empty(n)
+        lmb = np.empty(n)
+        x, it = solve_stretch_for_stress(target[b], lf_guess[b], lm_old[b], dt, a[b], P, phi[b],
+                                         lmb, us)
+        lf_new[b] = x
+        lm_new[b] = lmb
+        iters[b] = it
+
+
+class MuscleBatch:
+    """``B`` multi-Hill bundles sharing ``n`` unit types, with fractions (B, n).
+
+    Parameters
+    ----------
+    units : the n unit parameter sets (e.g. fast, slow)
+    fractions : (B, n) area fractions, each row > 0 where used and summing to 1
+    """
+
+    def __init__(self, units: Sequence[FibreParams], fractions):
+        self.units = tuple(units)
+        self.P = pack(self.units)
+        phi = np.ascontiguousarray(np.atleast_2d(np.asarray(fractions, dtype=float)))
+        if phi.shape[1] != len(self.units):
+            raise ParameterError(f"MuscleBatch: fractions have {phi.shape[1]} columns for"
+                                 f" {len(self.units)} unit types")
+        if not np.all(np.isfinite(phi)) or np.any(phi < 0):
+            b = int(np.argwhere(~np.isfinite(phi) | (phi < 0))[0, 0])
+            raise ParameterError(f"MuscleBatch: fractions[{b}] = {phi[b]} violates rule >= 0")
+        bad = np.abs(phi.sum(axis=1) - 1.0) > 1e-9
+        if bad.any():
+            b = int(np.argmax(bad))
+            raise ParameterError(f"MuscleBatch: fractions[{b}] sum to {phi[b].sum():.12g}, rule: sum = 1")
+        self.phi = phi
+
+    @property
+    def n_bundles(self) -> int:
+        return self.phi.shape[0]
+
+    def _vec(self, name, x):
+        x = np.broadcast_to(np.asarray(x, dtype=float), (self.n_bundles,))
+        if not np.all(np.isfinite(x)):
+            raise ParameterError(f"MuscleBatch: {name} has non-finite values")
+        return np.ascontiguousarray(x)
+
+    def _act(self, a):
+        a = self._vec("activation", a)
+        if np.any((a < 0) | (a > 1)):
+            raise ParameterError("MuscleBatch: activation must lie in [0, 1]")
+        return a
+
+    def steady_stress(self, length_L0, velocity_L0_per_s, activation) -> np.ndarray:
+        """Steady bundle stress (kPa) at stretch, lengthening velocity (L0/s) and activation."""
+        out = np.empty(self.n_bundles)
+        return _steady_bundles(self._vec("length_L0", length_L0),
+                               self._vec("velocity_L0_per_s", velocity_L0_per_s),
+                               self._act(activation), self.P, self.phi, out)
+
+    def ce_rate(self, lambda_m, length_L0, activation) -> np.ndarray:
+        """d(lambda_m)/dt (1/s), shape (B, n): the explicit state-derivative form."""
+        lm = np.ascontiguousarray(np.asarray(lambda_m, dtype=float).reshape(self.phi.shape))
+        out = np.empty_like(lm)
+        return _ce_rate_bundles(lm, self._vec("length_L0", length_L0), self._act(activation),
+                                self.P, out)
+
+    def ce_step(self, lambda_m, length_L0, dt_s: float, activation):
+        """Implicit (backward-Euler) step at prescribed lengths.
+
+        Returns (lambda_m_new (B, n), stress_kPa (B,), dstress_dlength (B,)).
+        """
+        lm = np.ascontiguousarray(np.asarray(lambda_m, dtype=float).reshape(self.phi.shape))
+        B = self.n_bundles
+        lm_new, s, ds, it = np.empty_like(lm), np.empty(B), np.empty(B), np.empty(B, np.int64)
+        _ce_step_bundles(lm, self._vec("length_L0", length_L0), float(dt_s), self._act(activation),
+                         self.P, self.phi, lm_new, s, ds, it)
+        if np.any(it < 0):
+            raise RuntimeError(f"MuscleBatch.ce_step: CE update failed in bundles {np.flatnonzero(it < 0)[:10]}")
+        return lm_new, s, ds
+
+    def stress_step(self, lambda_m, length_guess_L0, dt_s: float, activation, stress_kPa):
+        """Implicit step at prescribed bundle stresses: returns (length_L0 (B,), lambda_m (B, n))."""
+        lm = np.ascontiguousarray(np.asarray(lambda_m, dtype=float).reshape(self.phi.shape))
+        B = self.n_bundles
+        lf, lm_new, it = np.empty(B), np.empty_like(lm), np.empty(B, np.int64)
+        _stress_step_bundles(self._vec("stress_kPa", stress_kPa), self._vec("length_L0", length_guess_L0),
+                             lm, float(dt_s), self._act(activation), self.P, self.phi, lf, lm_new, it)
+        if np.any(it < 0):
+            raise RuntimeError(f"MuscleBatch.stress_step: no length reaches the load in bundles"
+                               f" {np.flatnonzero(it < 0)[:10]}")
+        return lf, lm_new
+
+    def isometric_lambda_m(self, activation=1.0, length_L0=1.0) -> np.ndarray:
+        """CE stretches (B, n) of the isometric steady state (solved, no time stepping)."""
+        from .hill import isometric_equilibrium
+        lm_type = np.array([[isometric_equilibrium(p, float(length_L0), float(a))[0] for p in self.P]
+                            for a in np.unique(self._act(activation))])
+        a = self._act(activation)
+        return np.ascontiguousarray(lm_type[np.searchsorted(np.unique(a), a)])
+
+    @staticmethod
+    def force_N(stress_kPa, area_m2):
+        """SI force (N) of a nominal stress in kPa over an undeformed area in m^2."""
+        return np.asarray(stress_kPa) * 1e3 * np.asarray(area_m2)

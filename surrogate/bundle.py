@@ -1,0 +1,273 @@
+"""Lumped multi-Hill bundle: N Hill units in parallel, rigidly coupled.
+
+Each unit is a fibre or a fibre pool with its own :class:`FibreParams` and area
+fraction phi_i (sum 1). All units share one length and one velocity; the bundle's
+nominal stress is sum_i phi_i P_i. Protocols of SPEC section 5 run in the time
+domain and return pandas DataFrames with units in the column names.
+
+Sign conventions: ``V_L0_per_s`` is a *shortening* velocity (positive when the
+bundle shortens), as in force-velocity tables; ``length_L0`` is l / L0.
+
+Examples
+--------
+>>> from surrogate import load_parameter_set
+>>> from surrogate.bundle import HillBundle
+>>> ps = load_parameter_set()
+>>> b = HillBundle([ps["fast"], ps["slow"]], [0.481, 0.519])
+>>> round(b.isometric_stress() / b.P0_param_kPa, 4)
+0.9978
+>>> df = b.load_clamp(0.3)
+>>> list(df.columns[:4])
+['time_s', 'length_L0', 'length_um', 'stress_kPa']
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import brentq
+
+from . import hill, timestep
+from .params import FibreParams, ParameterError, pack
+
+
+class ProtocolError(RuntimeError):
+    """A protocol could not be integrated (step failure, unreachable load)."""
+
+
+class HillBundle:
+    """N Hill units in parallel with area fractions ``area_fractions`` (sum 1).
+
+    Parameters
+    ----------
+    units : the fibre parameters of each unit
+    area_fractions : phi_i > 0, summing to 1 (within 1e-9)
+    names : unit names (default: the parameter names, numbered if repeated)
+    L0_um : reference length, um (for ``length_um`` columns)
+    area_um2 : cross-sectional area, um^2; if given, DataFrames get ``force_nN``
+    """
+
+    def __init__(self, units: Sequence[FibreParams], area_fractions: Sequence[float],
+                 names: Sequence[str] | None = None, L0_um: float = 500.0,
+                 area_um2: float | None = None):
+        units = list(units)
+        phi = np.asarray(area_fractions, dtype=float).ravel()
+        if not units:
+            raise ParameterError("HillBundle: needs at least one unit")
+        if len(phi) != len(units):
+            raise ParameterError(f"HillBundle: {len(units)} units but {len(phi)} area fractions")
+        for i, f in enumerate(phi):
+            if not (np.isfinite(f) and f > 0):
+                raise ParameterError(f"HillBundle: area_fractions[{i}] = {f} violates rule > 0")
+        if abs(phi.sum() - 1.0) > 1e-9:
+            raise ParameterError(f"HillBundle: area_fractions sum to {phi.sum():.12g}, rule: sum = 1")
+        if not (np.isfinite(L0_um) and L0_um > 0):
+            raise ParameterError(f"HillBundle: L0_um = {L0_um} violates rule L0_um > 0")
+        if area_um2 is not None and not (np.isfinite(area_um2) and area_um2 > 0):
+            raise ParameterError(f"HillBundle: area_um2 = {area_um2} violates rule area_um2 > 0")
+        if names is None:
+            base = [u.name for u in units]
+            names = [f"{n}{i}" if base.count(n) > 1 else n for i, n in enumerate(base)]
+        if len(set(names)) != len(names) or len(names) != len(units):
+            raise ParameterError(f"HillBundle: unit names must be unique, one per unit: {list(names)}")
+        self.units = tuple(units)
+        self.names = tuple(names)
+        self.phi = phi
+        self.P = pack(units)
+        self.L0_um = float(L0_um)
+        self.area_um2 = area_um2
+
+    @classmethod
+    def from_types(cls, params, fractions: Mapping[str, float], **kw) -> "HillBundle":
+        """Bundle of fibre pools by type, e.g. ``from_types(ps, {'fast': 0.48, 'slow': 0.52})``."""
+        return cls([params[t] for t in fractions], list(fractions.values()),
+                   names=list(fractions), **kw)
+
+    # ------------------------------------------------------------------ steady
+    @property
+    def P0_param_kPa(self) -> float:
+        """Area-weighted parameter P0 (kPa); the isometric stress is slightly lower (f_l < 1)."""
+        return float(self.phi @ self.P[:, 0])
+
+    def isometric_state(self, activation: float = 1.0, length_L0: float = 1.0):
+        """CE stretches (n,) and unit stresses (n,) (kPa) of the isometric steady state."""
+        out = [hill.isometric_equilibrium(p, length_L0, activation) for p in self.P]
+        return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+    def isometric_stress(self, activation: float = 1.0, length_L0: float = 1.0) -> float:
+        """Steady isometric bundle stress, kPa (solves P_SE = P0 a f_l per unit)."""
+        return float(self.phi @ self.isometric_state(activation, length_L0)[1])
+
+    def unit_steady_stresses(self, V_L0_per_s, lm=None, activation: float = 1.0) -> np.ndarray:
+        """Unit stresses (kPa) at steady shortening velocity V with CE stretches ``lm``.
+
+        The steady relation is taken at the CE operating point ``lm`` (default: the
+        isometric CE stretches), PE slack: P_i = P0_i a f_l(lm_i) f_v(-(1+k_i) V).
+        This is what a load clamp measures right after the recoil.
+        Returns an array of shape (len(V), n).
+        """
+        V = np.atleast_1d(np.asarray(V_L0_per_s, dtype=float))
+        lm = self.isometric_state(activation)[0] if lm is None else np.asarray(lm, float)
+        out = np.empty((V.size, len(self.units)))
+        for j, p in enumerate(self.P):
+            fl = hill.f_l(lm[j], p)[0]
+            for i, v in enumerate(V):
+                out[i, j] = p[0] * activation * fl * hill.f_v(-(1.0 + p[7]) * v, p)[0]
+        return out
+
+    def steady_stress(self, V_L0_per_s, lm=None, activation: float = 1.0) -> np.ndarray:
+        """Bundle stress (kPa) at steady shortening velocity V (see unit_steady_stresses)."""
+        return self.unit_steady_stresses(V_L0_per_s, lm, activation) @ self.phi
+
+    def steady_velocity(self, stress_kPa: float, lm=None, activation: float = 1.0) -> float:
+        """Steady shortening velocity (L0/s) at bundle stress ``stress_kPa`` (direct solve)."""
+        lm = self.isometric_state(activation)[0] if lm is None else np.asarray(lm, float)
+        vmax = max(u.Vmax_L0_per_s for u in self.units)
+        f = lambda v: self.steady_stress(v, lm, activation)[0] - stress_kPa
+        if stress_kPa <= 0:
+            raise ProtocolError(f"steady_velocity: stress_kPa = {stress_kPa} must be > 0")
+        ecc = self.steady_stress(-1e6 * vmax, lm, activation)[0]
+        if stress_kPa >= ecc:
+            raise ProtocolError(f"steady_velocity: stress {stress_kPa:.6g} kPa is above the eccentric"
+                                f" limit {ecc:.6g} kPa: the bundle cannot hold it")
+        lo = -vmax
+        while f(lo) < 0:
+            lo *= 4.0
+        return brentq(f, lo, vmax, xtol=1e-15, rtol=1e-15, maxiter=500)
+
+    def fv_curve(self, load_fractions: Sequence[float], activation: float = 1.0) -> pd.DataFrame:
+        """Steady force-velocity points, loads as fractions of the isometric stress."""
+        lm, _ = self.isometric_state(activation)
+        P_iso = self.isometric_stress(activation)
+        rows = []
+        for p in load_fractions:
+            V = self.steady_velocity(p * P_iso, lm, activation)
+            rows.append({"load_fraction": p, "stress_kPa": p * P_iso, "velocity_L0_per_s": V,
+                         **{f"stress_kPa[{n}]": s for n, s in
+                            zip(self.names, self.unit_steady_stresses(V, lm, activation)[0])}})
+        return pd.DataFrame(rows)
+
+    def single_hill_equivalent(self, P0_kPa: float, Vmax_L0_per_s: float, k_c: float,
+                               name: str = "equivalent") -> "HillBundle":
+        """A one-unit bundle with isometric stress P0_kPa and the given Vmax, k_c.
+
+        The other parameters (lambda_opt, lambda_min, alpha, beta, k, S, f_len) are the
+        area-weighted means of this bundle's units. The unit's parameter P0 is set so
+        that its *isometric stress* (not its parameter) equals ``P0_kPa``.
+        """
+        mean = lambda attr: float(sum(f * getattr(u, attr) for f, u in zip(self.phi, self.units)))
+        k = mean("k")
+        unit = FibreParams(name=name, P0_kPa=P0_kPa, lambda_opt=mean("lambda_opt"),
+                           lambda_min=mean("lambda_min"), rmax_per_s=-Vmax_L0_per_s * (1.0 + k),
+                           k_c=k_c, alpha=mean("alpha"), beta_kPa=mean("beta_kPa"), k=k,
+                           S_per_s=mean("S_per_s"), fv_ecc_max=mean("fv_ecc_max"))
+        for _ in range(60):   # fixed point P0_param = P0 / f_l(lm_iso(P0_param))
+            lm, s = hill.isometric_equilibrium(unit.packed())
+            if abs(s - P0_kPa) <= 1e-13 * P0_kPa:
+                break
+            unit = unit.replace(P0_kPa=unit.P0_kPa * P0_kPa / s)
+        return HillBundle([unit], [1.0], names=[name], L0_um=self.L0_um, area_um2=self.area_um2)
+
+    # --------------------------------------------------------------- protocols
+    def _frame(self, t, lf, stress, us, lm, act) -> pd.DataFrame:
+        cols = {"time_s": t, "length_L0": lf, "length_um": lf * self.L0_um, "stress_kPa": stress}
+        if self.area_um2 is not None:
+            cols["force_nN"] = stress * self.area_um2
+        cols["activation"] = act
+        for j, n in enumerate(self.names):
+            cols[f"stress_kPa[{n}]"] = us[:, j]
+        for j, n in enumerate(self.names):
+            cols[f"lambda_m[{n}]"] = lm[:, j]
+        return pd.DataFrame(cols)
+
+    def _run(self, t, mode, target, act, lf0, lm0, what: str) -> pd.DataFrame:
+        t = np.ascontiguousarray(t, float)
+        lf, s, us, lm, failed = timestep.run(t, np.ascontiguousarray(mode, np.int64),
+                                             np.ascontiguousarray(target, float),
+                                             np.ascontiguousarray(act, float), float(lf0),
+                                             np.ascontiguousarray(lm0, float), self.P, self.phi)
+        if failed >= 0:
+            raise ProtocolError(f"{what}: step {failed} (t = {t[failed]:.6g} s) did not converge;"
+                                f" last converged state at t = {t[failed - 1]:.6g} s")
+        return self._frame(t, lf, s, us, lm, act)
+
+    def _activation(self, t, t_on, activation):
+        S = np.array([u.S_per_s for u in self.units]).mean()
+        return np.array([hill.activation(ti, t_on, math.inf, S, 0.0, activation) for ti in t])
+
+    def isometric(self, duration_s: float = 5.0, dt_s: float = 1e-3, activation: float = 1.0,
+                  length_L0: float = 1.0) -> pd.DataFrame:
+        """Isometric activation from rest: f_a rises from 0 at t = 0; length held.
+
+        With SPEC parameters the force rises with a time constant of about one second
+        (fast) to several seconds (slow): the CE must shorten against the SE at its
+        slow near-isometric rates. P0 is the steady value (:meth:`isometric_stress`).
+        """
+        _positive(duration_s=duration_s, dt_s=dt_s)
+        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        lm0 = (1.0 + self.P[:, 7]) * length_L0 - self.P[:, 7]    # SE at its slack length
+        n = t.size
+        return self._run(t, np.zeros(n), np.full(n, length_L0), self._activation(t, 0.0, activation),
+                         length_L0, lm0, "isometric")
+
+    def _start(self, activation):
+        """Isometric steady state (solved directly) at lf = 1, the start of every release."""
+        lm, _ = self.isometric_state(activation)
+        return lm, self.isometric_stress(activation)
+
+    def load_clamp(self, load_fraction: float, duration_s: float = 0.1, dt_s: float = 1e-4,
+                   activation: float = 1.0) -> pd.DataFrame:
+        """Isometric-isotonic release at t = 0 to stress p P_iso, held for ``duration_s``.
+
+        Starts from the isometric steady state at L0 (t = 0, row 0); P_iso is its
+        bundle stress. Column ``load_kPa`` is the prescribed stress.
+        """
+        _positive(duration_s=duration_s, dt_s=dt_s, load_fraction=load_fraction)
+        lm0, P_iso = self._start(activation)
+        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        n = t.size
+        target = np.full(n, load_fraction * P_iso)
+        df = self._run(t, np.full(n, timestep.MODE_STRESS), target, np.full(n, activation), 1.0, lm0,
+                       f"load clamp p = {load_fraction}")
+        df.attrs.update(protocol="load_clamp", load_fraction=load_fraction, P_iso_kPa=P_iso)
+        return df
+
+    def isovelocity(self, V_L0_per_s: float, duration_s: float = 0.05, dt_s: float = 1e-4,
+                    activation: float = 1.0) -> pd.DataFrame:
+        """Shortening at constant velocity V (L0/s) from the isometric steady state at t = 0."""
+        _positive(duration_s=duration_s, dt_s=dt_s)
+        lm0, P_iso = self._start(activation)
+        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        n = t.size
+        df = self._run(t, np.zeros(n), 1.0 - V_L0_per_s * t, np.full(n, activation), 1.0, lm0,
+                       f"isovelocity V = {V_L0_per_s}")
+        df.attrs.update(protocol="isovelocity", V_L0_per_s=V_L0_per_s, P_iso_kPa=P_iso)
+        return df
+
+    def slack_test(self, dL_fraction: float, ramp_s: float = 1e-3, hold_s: float = 0.5,
+                   dt_ramp_s: float = 1e-5, dt_hold_s: float = 1e-4,
+                   activation: float = 1.0) -> pd.DataFrame:
+        """Rapid shortening by dL_fraction L0 within ``ramp_s`` (linear), then hold."""
+        _positive(dL_fraction=dL_fraction, ramp_s=ramp_s, hold_s=hold_s, dt_ramp_s=dt_ramp_s,
+                  dt_hold_s=dt_hold_s)
+        if dL_fraction >= 1:
+            raise ParameterError(f"slack_test: dL_fraction = {dL_fraction} violates rule < 1")
+        lm0, P_iso = self._start(activation)
+        t1 = np.linspace(0.0, ramp_s, max(2, int(round(ramp_s / dt_ramp_s)) + 1))
+        t2 = ramp_s + np.arange(dt_hold_s, hold_s + 0.5 * dt_hold_s, dt_hold_s)
+        t = np.concatenate([t1, t2])
+        lf = 1.0 - dL_fraction * np.clip(t / ramp_s, 0.0, 1.0)
+        n = t.size
+        df = self._run(t, np.zeros(n), lf, np.full(n, activation), 1.0, lm0,
+                       f"slack test dL = {dL_fraction}")
+        df.attrs.update(protocol="slack_test", dL_fraction=dL_fraction, ramp_s=ramp_s,
+                        P_iso_kPa=P_iso)
+        return df
+
+
+def _positive(**values):
+    for name, v in values.items():
+        if not (np.isfinite(v) and v > 0):
+            raise ParameterError(f"protocol parameter '{name}' = {v} violates rule > 0")

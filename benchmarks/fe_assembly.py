@@ -1,0 +1,126 @@
+"""Assembly time per Newton iteration and a linear-solver comparison on one block.
+
+Default block: 50 x 50 x 500 um meshed 20 x 20 x 52 (23,373 nodes, 20,800 hexes,
+68,796 free dofs with z = 0 clamped and a rigid grip at z = L): SPEC matrix + fast
+fibres, activated (a = 1, dt = 1 ms) at a 2 % stretch with a small random perturbation.
+
+Example::
+
+    OPENBLAS_NUM_THREADS=1 NUMBA_CACHE_DIR=/tmp/numba_fe python benchmarks/fe_assembly.py
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from fullfem.dofs import DofMap  # noqa: E402
+from fullfem.element import element_loop  # noqa: E402
+from fullfem.assembly import scatter_matrix  # noqa: E402
+from fullfem.material import spec_matrix  # noqa: E402
+from fullfem.mesh import DN_GAUSS, block_mesh  # noqa: E402
+from fullfem.problem import Problem  # noqa: E402
+from fullfem.solver import LinearSolverError, make_linear_solver  # noqa: E402
+from surrogate.hill import isometric_equilibrium  # noqa: E402
+from surrogate.params import load_parameter_set  # noqa: E402
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--nx", type=int, default=20)
+    ap.add_argument("--ny", type=int, default=20)
+    ap.add_argument("--nz", type=int, default=52)
+    ap.add_argument("--repeat", type=int, default=5, help="assemblies to time")
+    ap.add_argument("--solvers", default="superlu,amg,pardiso")
+    ap.add_argument("--tol", type=float, default=1e-8, help="relative tolerance of iterative solvers")
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "out" / "fe_assembly.json"))
+    args = ap.parse_args(argv)
+
+    ps = load_parameter_set()
+    L = 500.0
+    mesh = block_mesh(50.0, 50.0, L, args.nx, args.ny, args.nz)
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))
+    grip = bc.rigid_section(mesh.nodes_where(2, L))
+    t0 = time.perf_counter()
+    prob = Problem(mesh, bc, matrix=spec_matrix(ps.matrix), fibre_params=[ps.fibres["fast"]],
+                   lm0=isometric_equilibrium(ps.fibres["fast"].packed())[0])
+    t_setup = time.perf_counter() - t0
+    prob.set_displacement(grip, 0.02 * L)
+    rng = np.random.default_rng(0)
+    u = np.zeros((mesh.n_nodes, 3))
+    u[:, 2] = 0.02 * mesh.nodes[:, 2]
+    u += rng.uniform(-0.05, 0.05, u.shape)
+    U = np.zeros(bc.n_eq)
+    U[bc.nd2eq] = u.ravel()
+    act = np.ones(mesh.n_elements)
+    prob.assemble(U, 1e-3, act)                     # compile / warm up
+    times = []
+    for _ in range(args.repeat):
+        t = time.perf_counter()
+        f_eq, data, ok = prob.assemble(U, 1e-3, act)
+        times.append(time.perf_counter() - t)
+    # split: element kernel vs scatter, one chunk = all elements
+    m = mesh.n_elements
+    Ke = np.zeros((m, 24, 24))
+    un = np.ascontiguousarray(prob.node_displacements(U))
+    args_k = (mesh.nodes, mesh.hexes, un, DN_GAUSS, 0, m, prob.mat_of, prob.mat_law, prob.mat_par,
+              prob.fib_of, prob.fib_par, prob.n0, act, prob.lm, 1e-3, True, prob._fe, Ke,
+              prob._lm_trial, prob._gp_trial, prob._status, prob._theta_trial)
+    element_loop(*args_k)
+    t = time.perf_counter()
+    element_loop(*args_k)
+    t_kernel = time.perf_counter() - t
+    d = np.zeros(prob.pattern.nnz)
+    t = time.perf_counter()
+    scatter_matrix(Ke, prob.pattern.elem_map, 0, m, d)
+    t_scatter = time.perf_counter() - t
+    t_resid = time.perf_counter()
+    prob.assemble(U, 1e-3, act, want_K=False)
+    t_resid = time.perf_counter() - t_resid
+    print(f"block {args.nx}x{args.ny}x{args.nz}: {mesh.n_nodes} nodes, {m} hexes, {bc.n_eq} equations,"
+          f" nnz {prob.pattern.nnz}; setup (pattern + maps) {t_setup:.2f} s")
+    print(f"assembly (K + f) per Newton iteration: median {np.median(times):.3f} s, min {min(times):.3f} s"
+          f" (element kernel {t_kernel:.3f} s + serial scatter {t_scatter:.3f} s); residual only {t_resid:.3f} s")
+
+    # linear-solver comparison on the free-free block
+    free, presc, ff, fp, B = prob._free_partition()
+    import scipy.sparse as sp
+    K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
+    b = -(f_eq[free] - bc.f_ext[free]) + rng.standard_normal(free.size)
+    print(f"free-free matrix: {K.shape[0]} dofs, nnz {K.nnz}")
+    results = {}
+    for name in args.solvers.split(","):
+        try:
+            solver = make_linear_solver(name)
+        except LinearSolverError as e:
+            print(f"  {name:8s} unavailable: {e}")
+            results[name] = dict(available=False, error=str(e))
+            continue
+        t = time.perf_counter()
+        x = solver.solve(K, b, args.tol, B)
+        dt = time.perf_counter() - t
+        rel = float(np.linalg.norm(K @ x - b) / np.linalg.norm(b))
+        extra = f", {solver.last_iterations} CG iterations" if name == "amg" else ""
+        print(f"  {name:8s} {dt:7.2f} s   rel. residual {rel:.1e}{extra}")
+        results[name] = dict(available=True, t_s=dt, rel_residual=rel,
+                             iterations=getattr(solver, "last_iterations", None))
+    out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=int(free.size),
+               nnz=prob.pattern.nnz, t_setup_s=t_setup, t_assembly_s=times, t_assembly_median_s=float(np.median(times)),
+               t_element_kernel_s=t_kernel, t_scatter_s=t_scatter, t_residual_only_s=t_resid,
+               linear_solvers=results, numba_threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=1))
+    print(f"wrote {args.out}")
+    return out
+
+
+if __name__ == "__main__":
+    main()

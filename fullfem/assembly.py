@@ -1,0 +1,182 @@
+"""Sparse assembly with a CSR pattern built once per mesh and dof map.
+
+The pattern (``indptr``, ``indices``) lives on equations (see :mod:`fullfem.dofs`);
+``elem_map[e, r, c]`` is the position in ``data`` of element e's entry (r, c)
+(element dof r = 3 a + i). Every Newton iteration the element matrices of a chunk
+of elements are computed in parallel into an (chunk, 24, 24) buffer
+(:func:`fullfem.element.element_loop`) and then added into ``data`` by a serial
+scatter, so there are no races and no COO build and sort per iteration.
+
+Examples
+--------
+>>> import numpy as np
+>>> from fullfem.mesh import block_mesh
+>>> m = block_mesh(1, 1, 2, 1, 1, 2)
+>>> nd2eq = np.arange(3 * m.n_nodes)
+>>> pat = SparsityPattern(m.hexes, nd2eq, nd2eq.size)
+>>> pat.nnz          # node pairs sharing an element: 4*8*2 + 4*12 = 112, x 9
+1008
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _csr_of_groups(group, n_groups):
+    """CSR listing, for each group id g, the items i with group[i] == g."""
+    ptr = np.zeros(n_groups + 1, np.int64)
+    for i in range(group.size):
+        ptr[group[i] + 1] += 1
+    for g in range(n_groups):
+        ptr[g + 1] += ptr[g]
+    fill = ptr[:-1].copy()
+    items = np.empty(group.size, np.int64)
+    for i in range(group.size):
+        g = group[i]
+        items[fill[g]] = i
+        fill[g] += 1
+    return ptr, items
+
+
+@njit(cache=True)
+def _pattern(conn, nd2eq, neq, n_nodes):
+    """Row pointers and sorted column indices of the equation-level stiffness pattern."""
+    m = conn.shape[0]
+    # node -> elements
+    n2e_ptr, n2e = _csr_of_groups(conn.ravel(), n_nodes)
+    # equation -> node dofs
+    q2d_ptr, q2d = _csr_of_groups(nd2eq, neq)
+    marker = np.full(neq, -1, np.int64)
+    nmark = np.full(n_nodes, -1, np.int64)
+    counts = np.zeros(neq + 1, np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            for r in range(neq):
+                counts[r + 1] += counts[r]
+            indices = np.empty(counts[neq], np.int64)
+            marker[:] = -1
+            nmark[:] = -1
+        else:
+            indices = np.empty(0, np.int64)
+        for r in range(neq):
+            pos = counts[r] if sweep == 1 else 0
+            nn = 0
+            for t in range(q2d_ptr[r], q2d_ptr[r + 1]):
+                node = q2d[t] // 3
+                for s in range(n2e_ptr[node], n2e_ptr[node + 1]):
+                    e = n2e[s] // 8
+                    for a in range(8):
+                        nb = conn[e, a]
+                        if nmark[nb] == r:
+                            continue
+                        nmark[nb] = r
+                        for c in range(3):
+                            col = nd2eq[3 * nb + c]
+                            if marker[col] != r:
+                                marker[col] = r
+                                if sweep == 1:
+                                    indices[pos] = col
+                                    pos += 1
+                                else:
+                                    nn += 1
+            if sweep == 0:
+                counts[r + 1] = nn
+            else:
+                indices[counts[r]:pos].sort()
+            # reset node marks for this row lazily: nmark compares with r
+    return counts, indices
+
+
+@njit(cache=True)
+def _elem_map(conn, nd2eq, indptr, indices, out):
+    """out[e, r, c] = data position of (eq(dof r), eq(dof c)) by binary search."""
+    m = conn.shape[0]
+    eqs = np.empty(24, np.int64)
+    for e in range(m):
+        for a in range(8):
+            for i in range(3):
+                eqs[3 * a + i] = nd2eq[3 * conn[e, a] + i]
+        for r in range(24):
+            row = eqs[r]
+            lo0 = indptr[row]
+            hi0 = indptr[row + 1]
+            for c in range(24):
+                col = eqs[c]
+                lo = lo0
+                hi = hi0 - 1
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if indices[mid] < col:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                out[e, r, c] = lo
+
+
+@njit(cache=True)
+def scatter_matrix(Ke, emap, e0, e1, data):
+    """data[emap[e]] += Ke[e - e0] for e0 <= e < e1 (serial: no races)."""
+    for e in range(e0, e1):
+        k = Ke[e - e0]
+        mp = emap[e]
+        for r in range(24):
+            for c in range(24):
+                data[mp[r, c]] += k[r, c]
+
+
+@njit(cache=True)
+def scatter_vector(fe, conn, f_node):
+    """Nodal forces f_node (n,3) = sum of element vectors fe (m,24)."""
+    f_node[:, :] = 0.0
+    for e in range(conn.shape[0]):
+        for a in range(8):
+            nd = conn[e, a]
+            for i in range(3):
+                f_node[nd, i] += fe[e, 3 * a + i]
+
+
+class SparsityPattern:
+    """CSR pattern of the equation-level stiffness and the element -> data map.
+
+    Parameters
+    ----------
+    conn : (m, 8) element node ids
+    nd2eq : (3 n,) equation of every node dof (node-major, 3 node + component)
+    neq : number of equations
+    """
+
+    def __init__(self, conn, nd2eq, neq):
+        conn = np.ascontiguousarray(conn, dtype=np.int64)
+        nd2eq = np.ascontiguousarray(nd2eq, dtype=np.int64)
+        self.neq = int(neq)
+        self.indptr, self.indices = _pattern(conn, nd2eq, self.neq, nd2eq.size // 3)
+        if self.indices.size >= 2 ** 31:
+            raise MemoryError(f"stiffness pattern has {self.indices.size} entries (> 2^31)")
+        self.elem_map = np.empty((conn.shape[0], 24, 24), np.int32)
+        _elem_map(conn, nd2eq, self.indptr, self.indices, self.elem_map)
+        self.indices32 = self.indices.astype(np.int32)
+        self.indptr32 = self.indptr.astype(np.int32)
+
+    @property
+    def nnz(self) -> int:
+        return int(self.indices.size)
+
+    def matrix(self, data):
+        """A scipy CSR matrix sharing ``data`` (length nnz)."""
+        import scipy.sparse as sp
+        return sp.csr_matrix((data, self.indices32, self.indptr32), shape=(self.neq, self.neq))
+
+    def submatrix_map(self, rows, cols=None):
+        """Pattern of K[rows][:, cols] (cols default rows) and the positions in ``data`` of its entries.
+
+        Returns ``(indptr, indices, take)`` with ``sub.data = data[take]``.
+        """
+        cols = rows if cols is None else cols
+        import scipy.sparse as sp
+        pos = sp.csr_matrix((np.arange(1, self.nnz + 1, dtype=np.float64), self.indices32, self.indptr32),
+                            shape=(self.neq, self.neq))
+        sub = pos[rows][:, cols].tocsr()
+        sub.sort_indices()
+        return sub.indptr, sub.indices, (sub.data - 1).astype(np.int64)

@@ -1,0 +1,233 @@
+"""All-hexahedral meshes of a straight cylindrical fibre (SPEC section 4).
+
+The cross-section is an O-grid ("butterfly"): a central square block of
+``n_core x n_core`` quads surrounded by ``n_ring`` rings of ``4 n_core`` quads
+each, mapped onto the circle. There are no degenerate or wedge elements. The
+cross-section is extruded along z in ``n_axial`` layers.
+
+Conventions (shared with :mod:`fullfem.mesh`): nodes are an ``(n, 3)`` float64
+array in um, hexahedra an ``(m, 8)`` int64 array in VTK_HEXAHEDRON order (nodes
+0-3 counter-clockwise seen from +z on the bottom face, 4-7 above them), so the
+Jacobian is positive everywhere.
+
+Examples
+--------
+>>> from fullfem.meshgen import cylinder_mesh, CYLINDER_PRESETS
+>>> m = cylinder_mesh(80.0, **CYLINDER_PRESETS["source"])
+>>> m.hexes.shape, m.nodes_um.shape
+((768, 8), (969, 3))
+>>> bool((hex_jacobian_dets(m.nodes_um, m.hexes) > 0).all())
+True
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+#: Named resolutions of :func:`cylinder_mesh` (keyword arguments).
+#: 'source' gives 768 hexahedra and 969 nodes (source: 769 and 1025).
+CYLINDER_PRESETS = {
+    "coarse": dict(n_core=2, n_ring=1, n_axial=4),     # 48 hexes, 85 nodes
+    "medium": dict(n_core=4, n_ring=2, n_axial=8),     # 384 hexes, 513 nodes
+    "source": dict(n_core=4, n_ring=2, n_axial=16),    # 768 hexes, 969 nodes
+    "fine": dict(n_core=8, n_ring=4, n_axial=32),      # 6144 hexes, 6897 nodes
+}
+
+#: Half-width of the core square as a fraction of the radius (< 1/sqrt(2)).
+CORE_FRACTION = 0.5
+
+# Natural coordinates of the 8 VTK_HEXAHEDRON nodes.
+_HEX_XI = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
+                    [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], dtype=float)
+
+
+class CylinderMesh(NamedTuple):
+    """Hexahedral cylinder mesh (unpacks as ``nodes_um, hexes, face_z0, face_zL``).
+
+    Attributes
+    ----------
+    nodes_um : (n, 3) float64, node coordinates in um (axis along z, centre at x=y=0)
+    hexes : (m, 8) int64, VTK_HEXAHEDRON connectivity
+    face_z0 : (k,) int64, sorted ids of the nodes on the end face z = 0
+    face_zL : (k,) int64, sorted ids of the nodes on the end face z = length_um
+    """
+
+    nodes_um: np.ndarray
+    hexes: np.ndarray
+    face_z0: np.ndarray
+    face_zL: np.ndarray
+
+    def to_mesh(self, **cell_data):
+        """A :class:`fullfem.mesh.Mesh` (extra per-element int arrays as keywords)."""
+        from fullfem.mesh import Mesh
+        return Mesh(self.nodes_um, self.hexes, **cell_data)
+
+
+def ogrid_section(radius_um: float, n_core: int, n_ring: int):
+    """2D O-grid quad mesh of a disc.
+
+    Parameters
+    ----------
+    radius_um : disc radius, um
+    n_core : quads along each side of the central square block, >= 1
+    n_ring : number of rings between the square block and the circle, >= 1
+
+    Returns
+    -------
+    xy_um : (p, 2) float64 node coordinates; the ``4 n_core`` outermost nodes lie
+        on the circle (equal angles), so the area converges to pi r^2.
+    quads : (q, 4) int64, counter-clockwise seen from +z;
+        ``q = n_core**2 + 4 n_core n_ring``, ``p = (n_core+1)**2 + 4 n_core n_ring``.
+
+    Examples
+    --------
+    >>> xy, q = ogrid_section(1.0, 2, 1)
+    >>> xy.shape, q.shape
+    ((17, 2), (12, 4))
+    """
+    _check_int("n_core", n_core)
+    _check_int("n_ring", n_ring)
+    if not radius_um > 0:
+        raise ValueError(f"radius_um = {radius_um} must be > 0")
+    n = n_core
+    a = CORE_FRACTION * radius_um
+    # Core block: (n+1) x (n+1) grid, index g(i, j) = j (n+1) + i, x ~ i, y ~ j.
+    s = np.linspace(-1.0, 1.0, n + 1)
+    X, Y = np.meshgrid(s, s)                        # [j, i]
+    core = np.column_stack([a * X.ravel(), a * Y.ravel()])
+    gid = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    q_core = np.column_stack([gid[:-1, :-1].ravel(), gid[:-1, 1:].ravel(),
+                              gid[1:, 1:].ravel(), gid[1:, :-1].ravel()])
+    # Perimeter of the block, counter-clockwise from the corner (-a, -a).
+    perim = np.concatenate([gid[0, :-1], gid[:-1, -1], gid[-1, :0:-1], gid[:0:-1, 0]])
+    n_per = 4 * n
+    angle = -0.75 * np.pi + 2.0 * np.pi * np.arange(n_per) / n_per
+    circle = radius_um * np.column_stack([np.cos(angle), np.sin(angle)])
+    square = core[perim]
+    t = (np.arange(1, n_ring + 1) / n_ring)[:, None, None]
+    rings = (1.0 - t) * square[None] + t * circle[None]          # (n_ring, n_per, 2)
+    xy = np.vstack([core, rings.reshape(-1, 2)])
+    # Ring r (0 = block perimeter) node k -> global id.
+    ring_ids = np.vstack([perim[None], core.shape[0] + np.arange(n_ring * n_per).reshape(n_ring, n_per)])
+    k0 = ring_ids[:-1]
+    k1 = np.roll(ring_ids[:-1], -1, axis=1)
+    o0 = ring_ids[1:]
+    o1 = np.roll(ring_ids[1:], -1, axis=1)
+    q_ring = np.stack([k0, o0, o1, k1], axis=-1).reshape(-1, 4)
+    return xy, np.vstack([q_core, q_ring]).astype(np.int64)
+
+
+def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int):
+    """Extrude a counter-clockwise 2D quad mesh along z into hexahedra.
+
+    Parameters
+    ----------
+    xy_um : (p, 2) in-plane node coordinates, um
+    quads : (q, 4) counter-clockwise quads
+    length_um : extrusion length, um, > 0
+    n_axial : number of element layers, >= 1
+
+    Returns
+    -------
+    nodes_um : (p (n_axial+1), 3); layer l holds nodes ``l p ... (l+1) p - 1``
+    hexes : (q n_axial, 8) int64; layer l holds hexes ``l q ... (l+1) q - 1``
+    face_z0, face_zL : int64 node ids of the end faces
+
+    Examples
+    --------
+    >>> nodes, hexes, f0, fL = extrude(np.array([[0., 0], [1, 0], [1, 1], [0, 1]]),
+    ...                                np.array([[0, 1, 2, 3]]), 2.0, 2)
+    >>> hexes.tolist()
+    [[0, 1, 2, 3, 4, 5, 6, 7], [4, 5, 6, 7, 8, 9, 10, 11]]
+    >>> f0.tolist(), fL.tolist()
+    ([0, 1, 2, 3], [8, 9, 10, 11])
+    """
+    _check_int("n_axial", n_axial)
+    if not length_um > 0:
+        raise ValueError(f"length_um = {length_um} must be > 0")
+    xy_um = np.asarray(xy_um, dtype=float)
+    quads = np.asarray(quads, dtype=np.int64)
+    p = xy_um.shape[0]
+    z = np.linspace(0.0, float(length_um), n_axial + 1)
+    nodes = np.empty(((n_axial + 1) * p, 3))
+    nodes[:, :2] = np.tile(xy_um, (n_axial + 1, 1))
+    nodes[:, 2] = np.repeat(z, p)
+    off = (np.arange(n_axial, dtype=np.int64) * p)[:, None, None]
+    bottom = quads[None] + off
+    hexes = np.concatenate([bottom, bottom + p], axis=-1).reshape(-1, 8)
+    face_z0 = np.arange(p, dtype=np.int64)
+    return nodes, hexes, face_z0, face_z0 + n_axial * p
+
+
+def cylinder_mesh(diameter_um: float, length_um: float = 500.0, n_core: int = 4,
+                  n_ring: int = 2, n_axial: int = 16) -> CylinderMesh:
+    """Hexahedral O-grid mesh of a straight cylinder along z.
+
+    Parameters
+    ----------
+    diameter_um : cylinder diameter, um (the fibres of SPEC section 4: 50-100 um)
+    length_um : length L0, um (default 500)
+    n_core : quads along each side of the central square block
+    n_ring : rings of quads between the block and the circle
+    n_axial : element layers along z
+
+    Returns
+    -------
+    CylinderMesh
+        ``(n_core**2 + 4 n_core n_ring) n_axial`` hexahedra and
+        ``((n_core+1)**2 + 4 n_core n_ring)(n_axial+1)`` nodes.
+
+    Examples
+    --------
+    >>> m = cylinder_mesh(60.0, **CYLINDER_PRESETS["coarse"])
+    >>> len(m.hexes), len(m.nodes_um), len(m.face_z0)
+    (48, 85, 17)
+    >>> float(m.nodes_um[m.face_zL, 2].min())
+    500.0
+    """
+    if not diameter_um > 0:
+        raise ValueError(f"diameter_um = {diameter_um} must be > 0")
+    xy, quads = ogrid_section(0.5 * float(diameter_um), n_core, n_ring)
+    return CylinderMesh(*extrude(xy, quads, length_um, n_axial))
+
+
+def hex_jacobian_dets(nodes: np.ndarray, hexes: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+    """Jacobian determinants of trilinear VTK hexahedra at reference points.
+
+    Parameters
+    ----------
+    nodes : (n, 3) node coordinates
+    hexes : (m, 8) VTK_HEXAHEDRON connectivity
+    points : (g, 3) natural coordinates in [-1, 1]^3; default the 2x2x2 Gauss points
+
+    Returns
+    -------
+    (m, g) array of det(dx/dxi); the element volume is their sum for Gauss points.
+
+    Examples
+    --------
+    >>> cube = _HEX_XI * 0.5 + 0.5           # unit cube
+    >>> hex_jacobian_dets(cube, np.arange(8)[None]).round(6).tolist()[0][:2]
+    [0.125, 0.125]
+    """
+    if points is None:
+        g = 1.0 / np.sqrt(3.0)
+        points = _HEX_XI * g
+    points = np.asarray(points, dtype=float)
+    # dN/dxi at each point: (g, 8, 3)
+    xi = points[:, None, :]
+    s = _HEX_XI[None]
+    f = 1.0 + s * xi                                       # (g, 8, 3)
+    dN = np.empty(f.shape)
+    dN[..., 0] = s[..., 0] * f[..., 1] * f[..., 2] / 8.0
+    dN[..., 1] = s[..., 1] * f[..., 0] * f[..., 2] / 8.0
+    dN[..., 2] = s[..., 2] * f[..., 0] * f[..., 1] / 8.0
+    X = np.asarray(nodes, dtype=float)[np.asarray(hexes)]  # (m, 8, 3)
+    J = np.einsum("mai,gaj->mgij", X, dN)                  # dx_i/dxi_j
+    return np.linalg.det(J)
+
+
+def _check_int(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} = {value!r} must be an integer >= 1")

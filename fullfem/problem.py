@@ -1,0 +1,324 @@
+"""A quasi-static FE problem: mesh + materials + fibres + boundary data + CE state.
+
+Typical use (units: um, kPa, s, nN)::
+
+    mesh = block_mesh(50, 50, 500, 5, 5, 50)
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))                          # clamp z = 0
+    grip = bc.rigid_section(mesh.nodes_where(2, 500.0))       # rigid end z = L
+    prob = Problem(mesh, bc, matrix=spec_matrix(), fibre_params=[fast], fibre_of=0)
+    prob.set_displacement(grip, 5.0)                          # or prob.set_force(grip, F_nN)
+    res = prob.step(dt=1e-3, activation=1.0)                  # Newton; commits CE state
+    prob.reaction(grip)                                       # nN, internal force on the grip
+
+:meth:`Problem.step` raises :class:`fullfem.solver.ConvergenceError` on failure and
+leaves the committed state untouched, so the caller can retry with a smaller dt.
+
+Examples
+--------
+>>> from fullfem.mesh import block_mesh
+>>> m = block_mesh(1.0, 1.0, 1.0, 1, 1, 1)
+>>> bc = DofMap(m.n_nodes)
+>>> bc.fix(m.nodes_where(2, 0.0), 2); bc.fix(m.nodes_where(0, 0.0), 0); bc.fix(m.nodes_where(1, 0.0), 1)
+>>> grip = bc.rigid_section(m.nodes_where(2, 1.0), fix_lateral=False)
+>>> prob = Problem(m, bc, matrix=neo_hookean(1.0, 100.0))
+>>> prob.set_force(grip, 0.1)
+>>> r = prob.step(dt=1.0)
+>>> round(prob.reaction(grip), 10), r.record.converged
+(0.1, True)
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .assembly import SparsityPattern, scatter_matrix, scatter_vector
+from .dofs import DofMap, RigidSection
+from .element import N_GP_OUT, element_loop
+from .material import Material, neo_hookean, spec_matrix  # noqa: F401  (re-exported for examples)
+from .mesh import DN_GAUSS, Mesh
+from .solver import ConvergenceError, NewtonRecord, make_linear_solver, newton, rigid_body_modes
+
+
+class ProblemError(ValueError):
+    """Inconsistent problem data (array shapes, ids, activation)."""
+
+
+@dataclass
+class StepResult:
+    """Outcome of one converged load step."""
+
+    record: NewtonRecord
+    time: float                  # s, time at the end of the step
+    reactions: list              # nN, internal force on each rigid section (dofmap.sections order)
+    ce_iterations_failed: int    # Gauss points whose CE update failed (0 when converged)
+
+
+def _per_element(x, m, name, dtype):
+    a = np.asarray(x, dtype=dtype)
+    if a.ndim == 0:
+        return np.full(m, a, dtype=dtype)
+    if a.shape != (m,):
+        raise ProblemError(f"{name} must be a scalar or have shape ({m},), got {a.shape}")
+    return np.ascontiguousarray(a)
+
+
+class Problem:
+    """Total-Lagrangian hex8 Q1/P0 problem with Hill fibres.
+
+    Parameters
+    ----------
+    mesh : :class:`fullfem.mesh.Mesh`
+    dofmap : :class:`fullfem.dofs.DofMap` with its constraints (finalized here)
+    matrix : a :class:`Material` or a list of them (default: SPEC matrix)
+    material_of : (m,) index into ``matrix`` (default 0)
+    fibre_params : None (no fibres), or a list of :class:`surrogate.params.FibreParams`
+        or an (n_types, 9) packed array (:func:`surrogate.params.pack`)
+    fibre_of : (m,) fibre type index per element, -1 for no fibre; default the
+        mesh's ``fibre_type`` cell data if present, else 0 everywhere
+    n0 : (3,) or (m, 3) reference fibre direction (normalised here), default e_z
+    lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
+    linear_solver : 'superlu' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solver`)
+    chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
+    """
+
+    def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
+                 fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096):
+        self.mesh = mesh
+        m = mesh.n_elements
+        if dofmap.n_nodes != mesh.n_nodes:
+            raise ProblemError(f"dof map is for {dofmap.n_nodes} nodes, mesh has {mesh.n_nodes}")
+        dofmap.finalize()
+        self.dofs = dofmap
+        mats = [spec_matrix()] if matrix is None else (matrix if isinstance(matrix, (list, tuple)) else [matrix])
+        if not all(isinstance(x, Material) for x in mats):
+            raise ProblemError("matrix must be a Material or a list of Materials")
+        self.materials = list(mats)
+        self.mat_law = np.array([x.law for x in mats], np.int64)
+        self.mat_par = np.ascontiguousarray(np.stack([x.params for x in mats]))
+        self.mat_of = _per_element(material_of, m, "material_of", np.int64)
+        if self.mat_of.min() < 0 or self.mat_of.max() >= len(mats):
+            raise ProblemError(f"material_of must lie in [0, {len(mats) - 1}]")
+        if fibre_params is None:
+            self.fib_par = np.zeros((1, 9))
+            self.fib_of = np.full(m, -1, np.int64)
+        else:
+            if isinstance(fibre_params, np.ndarray):
+                fp = np.atleast_2d(np.asarray(fibre_params, np.float64))
+            else:
+                fp = np.stack([f.packed() for f in fibre_params])
+            if fp.ndim != 2 or fp.shape[1] != 9:
+                raise ProblemError(f"packed fibre parameters must have shape (n_types, 9), got {fp.shape}")
+            self.fib_par = np.ascontiguousarray(fp)
+            if fibre_of is None:
+                fibre_of = mesh.cell_data.get("fibre_type", 0)
+            self.fib_of = _per_element(fibre_of, m, "fibre_of", np.int64)
+            if self.fib_of.max() >= fp.shape[0] or self.fib_of.min() < -1:
+                raise ProblemError(f"fibre_of must lie in [-1, {fp.shape[0] - 1}], got range"
+                                   f" [{self.fib_of.min()}, {self.fib_of.max()}]")
+        n0 = np.broadcast_to(np.asarray(n0, np.float64), (m, 3))
+        nrm = np.linalg.norm(n0, axis=1)
+        if not (nrm > 0).all():
+            raise ProblemError("fibre direction n0 has zero length in some element")
+        self.n0 = np.ascontiguousarray(n0 / nrm[:, None])
+        self.lm = np.ascontiguousarray(np.broadcast_to(np.asarray(lm0, np.float64), (m, 8))).copy()
+        self.time = 0.0
+        self.linear_solver = make_linear_solver(linear_solver)
+        self.chunk = int(chunk)
+        ta = time.perf_counter()
+        self.pattern = SparsityPattern(mesh.hexes, dofmap.nd2eq, dofmap.n_eq)
+        self.t_pattern = time.perf_counter() - ta
+        self._rbm = rigid_body_modes(mesh.nodes)
+        self._partition = None
+        # committed state
+        self.U = np.zeros(dofmap.n_eq)
+        self.f_node = np.zeros((mesh.n_nodes, 3))
+        self.f_eq = np.zeros(dofmap.n_eq)
+        self.gp = np.zeros((m, 8, N_GP_OUT))
+        self.gp[:, :, 0] = 1.0
+        self.gp[:, :, 1] = 1.0
+        self.theta = np.ones(m)
+        # work buffers
+        self._data = np.zeros(self.pattern.nnz)
+        self._Ke = np.zeros((min(self.chunk, m), 24, 24))
+        self._fe = np.zeros((m, 24))
+        self._lm_trial = self.lm.copy()
+        self._gp_trial = self.gp.copy()
+        self._status = np.zeros(m, np.int64)
+        self._theta_trial = np.ones(m)
+        self._f_node_trial = np.zeros((mesh.n_nodes, 3))
+        self._trial = None
+
+    # -- boundary data -------------------------------------------------------
+    @property
+    def sections(self) -> list[RigidSection]:
+        return self.dofs.sections
+
+    def set_displacement(self, section, value_um: float) -> None:
+        """Prescribe the axial displacement (um) of a rigid section for the next steps."""
+        self.dofs.set_displacement(section, value_um)
+
+    def set_force(self, section, force_nN: float) -> None:
+        """Prescribe the total axial force (nN) on a rigid section for the next steps."""
+        self.dofs.set_force(section, force_nN)
+
+    def set_ce_state(self, lm) -> None:
+        """Overwrite the committed CE stretch, scalar or (m, 8)."""
+        self.lm[:] = np.broadcast_to(np.asarray(lm, np.float64), self.lm.shape)
+
+    # -- evaluation ----------------------------------------------------------------
+    def _activation(self, activation):
+        a = np.asarray(activation, np.float64)
+        m = self.mesh.n_elements
+        if a.ndim == 0:
+            out = np.full(m, float(a))
+        elif a.shape == (self.fib_par.shape[0],) and a.shape != (m,):
+            out = a[np.maximum(self.fib_of, 0)]
+        elif a.shape == (m,):
+            out = a.copy()
+        else:
+            raise ProblemError(f"activation must be a scalar, per fibre type ({self.fib_par.shape[0]},)"
+                               f" or per element ({m},), got shape {a.shape}")
+        if not (np.isfinite(out).all() and (out >= 0).all() and (out <= 1).all()):
+            raise ProblemError("activation must lie in [0, 1]")
+        return out
+
+    def node_displacements(self, U=None) -> np.ndarray:
+        """(n, 3) nodal displacements (um) of equation vector U (default: committed)."""
+        U = self.U if U is None else U
+        return U[self.dofs.nd2eq].reshape(-1, 3)
+
+    def assemble(self, U, dt, act, want_K=True):
+        """Internal forces and tangent at U with the committed CE state.
+
+        Returns ``(f_eq (n_eq,) nN, data (nnz,) nN/um or None, ok)``; ``data`` is a work
+        buffer overwritten by the next call with ``want_K``. Trial CE state, Gauss-point
+        data and nodal forces are kept in the trial buffers.
+        """
+        m = self.mesh.n_elements
+        u = np.ascontiguousarray(self.node_displacements(U))
+        data = self._data
+        if want_K:
+            data[:] = 0.0
+        step = self.chunk if want_K else m
+        for e0 in range(0, m, step):
+            e1 = min(e0 + step, m)
+            element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
+                         self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
+                         self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial)
+            if want_K:
+                scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)
+        scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
+        f_eq = np.bincount(self.dofs.nd2eq, self._f_node_trial.ravel(), minlength=self.dofs.n_eq)
+        ok = not self._status.any()
+        return f_eq, (data if want_K else None), ok
+
+    def _free_partition(self):
+        key = self.dofs.is_prescribed.tobytes()
+        if self._partition is None or self._partition[0] != key:
+            free = np.flatnonzero(~self.dofs.is_prescribed)
+            pres = np.flatnonzero(self.dofs.is_prescribed)
+            ff = self.pattern.submatrix_map(free)
+            fp = self.pattern.submatrix_map(free, pres)
+            B = np.zeros((self.dofs.n_eq, 6))
+            B[self.dofs.nd2eq] = self._rbm
+            self._partition = (key, free, pres, ff, fp, np.ascontiguousarray(B[free]))
+        return self._partition[1:]
+
+    # -- load step -------------------------------------------------------------------
+    def step(self, dt: float, activation=0.0, *, commit: bool = True, rtol: float = 1e-8,
+             utol: float = 1e-4, max_iter: int = 25, U_guess=None) -> StepResult:
+        """Solve one load step to the current boundary data; the CE update uses ``dt`` (s).
+
+        Parameters
+        ----------
+        dt : time step, s (> 0), for the backward-Euler CE update
+        activation : f_a at the end of the step: scalar, per fibre type or per element
+        commit : commit the converged state (CE stretch, displacements, forces)
+        rtol, utol, max_iter : Newton controls (see :func:`fullfem.solver.newton`)
+        U_guess : optional initial equation vector (prescribed entries are overwritten)
+
+        Raises
+        ------
+        ConvergenceError : Newton failed; the committed state is unchanged.
+        """
+        if not (np.isfinite(dt) and dt > 0):
+            raise ProblemError(f"dt = {dt!r} s must be positive")
+        import scipy.sparse as sp
+        act = self._activation(activation)
+        free, presc, ff, fp, B = self._free_partition()
+        bc = self.dofs
+        U0 = (self.U if U_guess is None else np.asarray(U_guess, np.float64)).copy()
+        dU_presc = bc.value[presc] - U0[presc]
+        nf, npr = free.size, presc.size
+
+        def evaluate(U, want_K):
+            f_eq, data, ok = self.assemble(U, dt, act, want_K)
+            R = f_eq[free] - bc.f_ext[free]
+            K = Kfp = None
+            if want_K:
+                K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(nf, nf))
+                Kfp = sp.csr_matrix((data[fp[2]], fp[1], fp[0]), shape=(nf, npr))
+            ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
+            self._trial = (U, f_eq)
+            return R, K, Kfp, ref, ok
+
+        where = f"step at t = {self.time + dt:.6g} s (dt = {dt:.3g} s)"
+        if nf == 0:
+            U = U0
+            U[presc] += dU_presc
+            evaluate(U, False)
+            rec = NewtonRecord(converged=True)
+        else:
+            try:
+                U, rec = newton(evaluate, U0, free, self.linear_solver, dU_presc=dU_presc, presc=presc,
+                                rtol=rtol, utol=utol,
+                                max_iter=max_iter, near_null=B, where=where)
+            except ConvergenceError:
+                self._trial = None
+                raise
+        self._trial_dt = dt
+        reactions = [float(self._trial[1][e]) for e in bc.section_eq]
+        if commit:
+            self.commit()
+        return StepResult(rec, self.time if commit else self.time + dt, reactions,
+                          int((self._status == 2).sum()))
+
+    def commit(self) -> None:
+        """Accept the last converged step: CE stretch, displacements, forces, time."""
+        if self._trial is None:
+            raise ProblemError("nothing to commit: no step was solved since the last commit")
+        self.U, self.f_eq = self._trial[0].copy(), self._trial[1].copy()
+        self.lm[:] = self._lm_trial
+        self.gp[:] = self._gp_trial
+        self.theta[:] = self._theta_trial
+        self.f_node[:] = self._f_node_trial
+        self.time += self._trial_dt
+        self._trial = None
+
+    # -- results -----------------------------------------------------------------------
+    def reaction(self, where, comp: int | None = None) -> float:
+        """Internal force (nN) of the committed state on a rigid section, or on ``comp`` of a node set.
+
+        Equal to the force the support exerts on the body; for a force-controlled
+        section it equals the applied force to Newton tolerance.
+        """
+        if isinstance(where, RigidSection):
+            return float(self.f_eq[self.dofs.eq(where)])
+        if comp is None:
+            raise ProblemError("reaction on a node set needs comp (0, 1 or 2)")
+        return float(self.f_node[np.asarray(where, np.int64), int(comp)].sum())
+
+    def section_displacement(self, section) -> float:
+        """Committed axial displacement (um) of a rigid section."""
+        return float(self.U[self.dofs.eq(section)])
+
+    def fibre_stress(self) -> np.ndarray:
+        """(m, 8) committed nominal fibre stress P_fib at the Gauss points, kPa."""
+        return self.gp[:, :, 2].copy()
+
+    def gauss_J(self) -> np.ndarray:
+        """(m, 8) committed det F at the Gauss points."""
+        return self.gp[:, :, 0].copy()

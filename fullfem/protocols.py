@@ -1,0 +1,300 @@
+"""Experimental protocols of SPEC section 5 on a 3D specimen (single fibre or bundle).
+
+A :class:`Specimen` is a prismatic body along z between a clamped end (z = 0, all
+displacements fixed) and a rigid grip (z = L0: one axial dof, lateral motion fixed),
+driven by a prescribed grip displacement or a prescribed total force. Every protocol
+marches in time with adaptive steps (grow when Newton is easy, cut back on failure);
+a step that still fails raises :class:`ProtocolError` naming where and when, with the
+history computed so far in ``.partial`` and the last converged state kept.
+
+Releases (load clamp, isovelocity, slack test) start from the isometric steady state
+at L0 (:meth:`Specimen.isometric_state`), computed once per specimen and reused;
+:meth:`Specimen.isometric` simulates the activation from rest itself.
+
+Every protocol returns a pandas DataFrame: ``time_s, length_um, length_L0, force_nN,
+stress_kPa`` (nominal: force / undeformed cross-section area), ``activation``,
+``dt_s``, ``newton_iterations``, ``J_min``, ``J_max`` and, per fibre group (fibre id
+of a bundle), ``stress_kPa[<id>]``: the group's share of the grip force over its own
+undeformed area (mean axial nominal stress at the grip).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+
+from surrogate import hill
+from surrogate.params import FibreParams
+
+from .dofs import DofMap
+from .mesh import Mesh
+from .problem import Problem
+from .solver import ConvergenceError
+
+
+class ProtocolError(RuntimeError):
+    """A protocol step failed after all time-step cut-backs.
+
+    Attributes: ``partial`` (DataFrame of the converged history), ``info`` (dict).
+    """
+
+    def __init__(self, message, partial: pd.DataFrame, info: dict):
+        super().__init__(message)
+        self.partial = partial
+        self.info = info
+
+
+@dataclass
+class StepControl:
+    """Adaptive time stepping: dt starts at ``dt0_s``, grows by ``grow`` when Newton took at
+    most ``easy_iterations``, never exceeds ``dt_max_s``; a failed step is retried with dt
+    divided by ``cut`` up to ``max_cuts`` times."""
+
+    dt0_s: float = 1e-4
+    dt_max_s: float = 2e-3
+    grow: float = 1.5
+    easy_iterations: int = 5
+    cut: float = 4.0
+    max_cuts: int = 6
+    rtol: float = 1e-8
+
+
+class Specimen:
+    """A prismatic fibre or bundle along z with a clamped end and a rigid grip.
+
+    Parameters
+    ----------
+    mesh : the body, z from 0 to L0 (um)
+    fibre_params : parameters of each fibre type (index = the mesh's ``fibre_type``)
+    fibre_of : per-element fibre type index (default: mesh ``fibre_type`` or 0)
+    group_of : per-element group (e.g. mesh ``fibre_id``) for per-group stresses
+    matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
+    linear_solver : see :mod:`fullfem.solver`
+    """
+
+    def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,
+                 group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen"):
+        if isinstance(fibre_params, FibreParams):
+            fibre_params = [fibre_params]
+        self.fibre_params = list(fibre_params)
+        self.mesh = mesh
+        self.name = name
+        z = mesh.nodes[:, 2]
+        self.L0_um = float(z.max() - z.min())
+        if abs(z.min()) > 1e-9 * self.L0_um:
+            raise ValueError(f"specimen '{name}': the mesh must start at z = 0 (z_min = {z.min()})")
+        bc = DofMap(mesh.n_nodes)
+        self.face_z0 = mesh.nodes_where(2, 0.0)
+        self.face_zL = mesh.nodes_where(2, self.L0_um)
+        bc.fix(self.face_z0)
+        self.grip = bc.rigid_section(self.face_zL, axis=2, fix_lateral=True)
+        if fibre_of is None:
+            fibre_of = mesh.cell_data.get("fibre_type", 0)
+        self.problem = Problem(mesh, bc, matrix=matrix, fibre_params=self.fibre_params,
+                               fibre_of=fibre_of, linear_solver=linear_solver)
+        vol = mesh.element_volumes()
+        self.area_um2 = float(vol.sum() / self.L0_um)
+        g = mesh.cell_data.get("fibre_id") if group_of is None else group_of
+        self.group_of = np.zeros(mesh.n_elements, np.int64) if g is None else np.asarray(g, np.int64)
+        self.group_ids, self._group_index = np.unique(self.group_of, return_inverse=True)
+        self.group_area_um2 = np.bincount(self._group_index, vol) / self.L0_um
+        on_grip = np.zeros(mesh.n_nodes, bool)
+        on_grip[self.face_zL] = True
+        self._grip_mask = on_grip[mesh.hexes]                   # (m, 8)
+        fib_of = self.problem.fib_of
+        lm_type = np.array([hill.isometric_equilibrium(p.packed())[0] for p in self.fibre_params])
+        self.lm_iso = np.where(fib_of >= 0, lm_type[np.maximum(fib_of, 0)], 1.0)
+        self.P_iso_1d_kPa = float(np.bincount(np.maximum(fib_of, 0), vol, len(self.fibre_params))
+                                  @ np.array([hill.isometric_equilibrium(p.packed())[1]
+                                              for p in self.fibre_params]) / vol.sum())
+        self._iso = None
+
+    # ---------------------------------------------------------------- state
+    def _snapshot(self):
+        p = self.problem
+        return (p.U.copy(), p.f_eq.copy(), p.lm.copy(), p.gp.copy(), p.theta.copy(),
+                p.f_node.copy(), p.time, p._fe.copy())
+
+    def _restore(self, snap):
+        p = self.problem
+        p.U, p.f_eq = snap[0].copy(), snap[1].copy()
+        p.lm[:], p.gp[:], p.theta[:], p.f_node[:] = snap[2], snap[3], snap[4], snap[5]
+        p.time = snap[6]
+        p._fe[:] = snap[7]
+
+    def isometric_state(self, tol: float = 1e-10):
+        """Set the isometric steady state at L0 (grip at u = 0, full activation).
+
+        Returns the FE isometric nominal stress P_iso (kPa). The state is reached by
+        backward-Euler steps of geometrically growing dt (1 ms to 100 s; L-stable, so
+        the long steps damp the slow isometric transient) starting from the CE at
+        its 1D isometric stretch, until the grip force changes by less than ``tol``
+        (relative). With the SPEC's isochoric fibre stretch the body is not
+        undeformed at this state: the deviatoric fibre stress dilates the nearly
+        incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once, reused by every
+        release.
+        """
+        if self._iso is None:
+            p = self.problem
+            p.set_ce_state(self.lm_iso[:, None])
+            p.set_displacement(self.grip, 0.0)
+            dt, F_old, t = 1e-3, None, 0.0
+            while True:
+                p.step(dt, 1.0)
+                t += dt
+                F = p.reaction(self.grip)
+                if F_old is not None and abs(F - F_old) <= tol * abs(F) and dt >= 10.0:
+                    break
+                if t > 1e5:
+                    raise ProtocolError(f"{self.name}: no isometric steady state after {t:.3g} s",
+                                        pd.DataFrame(), {"force_nN": F})
+                F_old = F
+                dt = min(3.0 * dt, 100.0)
+            p.time = 0.0
+            self._iso = (self._snapshot(), F / self.area_um2)
+        self._restore(self._iso[0])
+        self.problem.set_displacement(self.grip, 0.0)
+        return self._iso[1]
+
+    # -------------------------------------------------------------- records
+    def _row(self, t, act, dt, iters) -> dict:
+        p = self.problem
+        F = p.reaction(self.grip)
+        u = p.section_displacement(self.grip)
+        J = p.gauss_J()
+        fe = p._fe.reshape(-1, 8, 3)[:, :, 2]                   # internal axial forces, nN
+        group_force = np.bincount(self._group_index, (fe * self._grip_mask).sum(axis=1),
+                                  minlength=self.group_ids.size)
+        row = {"time_s": t, "length_um": self.L0_um + u, "length_L0": 1.0 + u / self.L0_um,
+               "force_nN": F, "stress_kPa": F / self.area_um2, "activation": act, "dt_s": dt,
+               "newton_iterations": iters, "J_min": float(J.min()), "J_max": float(J.max())}
+        if self.group_ids.size > 1:
+            for gid, f, a in zip(self.group_ids, group_force, self.group_area_um2):
+                row[f"stress_kPa[{gid}]"] = f / a
+        return row
+
+    def _write_vtu(self, vtu, index, t):
+        if vtu is None:
+            return
+        import meshio
+        p = self.problem
+        d = Path(vtu["dir"])
+        d.mkdir(parents=True, exist_ok=True)
+        fname = f"{vtu['name']}_{index:05d}.vtu"
+        mesh = p.mesh.to_meshio(
+            point_data={"displacement_um": p.node_displacements()},
+            cell_data={"fibre_stress_kPa": p.fibre_stress().mean(axis=1),
+                       "lambda_m": p.lm.mean(axis=1), "J": p.gauss_J().mean(axis=1)})
+        meshio.write(d / fname, mesh)
+        vtu["steps"].append((t, fname))
+        lines = [f'    <DataSet timestep="{tt:.9g}" file="{f}"/>' for tt, f in vtu["steps"]]
+        (d / f"{vtu['name']}.pvd").write_text(
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+            + "\n".join(lines) + "\n  </Collection>\n</VTKFile>\n")
+
+    # ------------------------------------------------------------- marching
+    def _march(self, t_end: float, drive: Callable[[float], tuple], act: Callable[[float], float],
+               ctrl: StepControl, breakpoints=(), what="protocol", vtu=None, vtu_every=10) -> pd.DataFrame:
+        """Step from t = 0 to t_end; ``drive(t)`` gives ('u', um) or ('F', nN) at time t."""
+        p = self.problem
+        rows = [self._row(0.0, act(0.0), 0.0, 0)]
+        vtu = None if vtu is None else {"dir": vtu, "name": what.split()[0], "steps": []}
+        self._write_vtu(vtu, 0, 0.0)
+        stops = sorted({b for b in breakpoints if 0 < b < t_end} | {t_end})
+        t, dt, n = 0.0, ctrl.dt0_s, 0
+        while t < t_end * (1 - 1e-12):
+            nxt = next(b for b in stops if b > t * (1 + 1e-12) + 1e-15)
+            h = min(dt, nxt - t)
+            if nxt - t - h < 1e-3 * h:
+                h = nxt - t
+            for cut in range(ctrl.max_cuts + 1):
+                mode, val = drive(t + h)
+                (p.set_displacement if mode == "u" else p.set_force)(self.grip, val)
+                try:
+                    res = p.step(h, act(t + h), rtol=ctrl.rtol)
+                    break
+                except ConvergenceError as e:
+                    err = e
+                    h /= ctrl.cut
+            else:
+                raise ProtocolError(
+                    f"{self.name}: {what}: step from t = {t:.6g} s failed after {ctrl.max_cuts}"
+                    f" cut-backs (last dt = {h * ctrl.cut:.3g} s): {err}; the last converged state"
+                    f" is at t = {t:.6g} s", pd.DataFrame(rows), {"t_s": t, "error": str(err)})
+            t += h
+            n += 1
+            it = res.record.iterations
+            rows.append(self._row(t, act(t), h, it))
+            if n % vtu_every == 0 or t >= t_end * (1 - 1e-12):
+                self._write_vtu(vtu, n, t)
+            dt = min(h * ctrl.grow, ctrl.dt_max_s) if it <= ctrl.easy_iterations else h
+        return pd.DataFrame(rows)
+
+    # ------------------------------------------------------------ protocols
+    def isometric(self, duration_s: float = 5.0, activation: float = 1.0,
+                  ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
+        """Isometric activation from rest (SE slack, CE at lm = 1): f_a rises from t = 0."""
+        ctrl = ctrl or StepControl(dt0_s=1e-3, dt_max_s=0.05)
+        p = self.problem
+        if self._iso is not None:
+            self._restore(self._iso[0])
+        p.set_ce_state(1.0)
+        S = float(np.mean([f.S_per_s for f in self.fibre_params]))
+        a = lambda t: hill.activation(t, 0.0, math.inf, S, 0.0, activation)
+        df = self._march(duration_s, lambda t: ("u", 0.0), a, ctrl, what="isometric", vtu=vtu_dir)
+        df.attrs.update(protocol="isometric", area_um2=self.area_um2, L0_um=self.L0_um)
+        self._iso = None
+        return df
+
+    def load_clamp(self, load_fraction: float, duration_s: float = 0.1,
+                   ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
+        """Release at t = 0 from the isometric state to the stress p P_iso, held."""
+        if not (0 < load_fraction):
+            raise ValueError(f"load_fraction = {load_fraction} violates rule > 0")
+        P_iso = self.isometric_state()
+        F = load_fraction * P_iso * self.area_um2
+        df = self._march(duration_s, lambda t: ("F", F), lambda t: 1.0, ctrl or StepControl(),
+                         what=f"load_clamp p={load_fraction}", vtu=vtu_dir)
+        df.attrs.update(protocol="load_clamp", load_fraction=load_fraction, P_iso_kPa=P_iso,
+                        area_um2=self.area_um2, L0_um=self.L0_um)
+        return df
+
+    def isovelocity(self, V_L0_per_s: float, duration_s: float = 0.05,
+                    ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
+        """Shortening at constant velocity V (L0/s) from the isometric state at t = 0."""
+        P_iso = self.isometric_state()
+        L0 = self.L0_um
+        df = self._march(duration_s, lambda t: ("u", -V_L0_per_s * L0 * t), lambda t: 1.0,
+                         ctrl or StepControl(), what=f"isovelocity V={V_L0_per_s}", vtu=vtu_dir)
+        df.attrs.update(protocol="isovelocity", V_L0_per_s=V_L0_per_s, P_iso_kPa=P_iso,
+                        area_um2=self.area_um2, L0_um=self.L0_um)
+        return df
+
+    def slack_test(self, dL_fraction: float, ramp_s: float = 1e-3, hold_s: float = 0.3,
+                   ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
+        """Shortening by dL_fraction L0, linear within ``ramp_s``, then hold."""
+        if not (0 < dL_fraction < 1):
+            raise ValueError(f"dL_fraction = {dL_fraction} violates rule 0 < dL < 1")
+        P_iso = self.isometric_state()
+        L0 = self.L0_um
+        ctrl = ctrl or StepControl(dt0_s=ramp_s / 10, dt_max_s=1e-3)
+        drive = lambda t: ("u", -dL_fraction * L0 * min(t / ramp_s, 1.0))
+        df = self._march(ramp_s + hold_s, drive, lambda t: 1.0, ctrl, breakpoints=[ramp_s],
+                         what=f"slack_test dL={dL_fraction}", vtu=vtu_dir)
+        df.attrs.update(protocol="slack_test", dL_fraction=dL_fraction, ramp_s=ramp_s, P_iso_kPa=P_iso,
+                        area_um2=self.area_um2, L0_um=self.L0_um)
+        return df
+
+
+def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",
+                   matrix=None, linear_solver: str = "auto", **mesh_kw) -> Specimen:
+    """A single straight fibre (O-grid cylinder, L0 = 500 um) as a :class:`Specimen`."""
+    from .meshgen import CYLINDER_PRESETS, cylinder_mesh
+    kw = {**CYLINDER_PRESETS[preset], **mesh_kw}
+    cm = cylinder_mesh(diameter_um, **kw)
+    return Specimen(cm.to_mesh(), [fibre], fibre_of=0, matrix=matrix, linear_solver=linear_solver,
+                    name=f"{fibre.name} fibre d={diameter_um:g}um {preset}")

@@ -1,0 +1,438 @@
+"""Segmented bundle cross-sections: label image + fibre table + pixel size.
+
+A cross-section is a 2D label image in which every fibre has its own positive
+integer id and the background is 0, a CSV table ``fibre_id,fibre_type[,<overrides>]``
+and the pixel size in um. :func:`load_section` reads and validates the three and
+returns a :class:`Section`; every violated rule raises :class:`SectionError`
+naming the fibre id, pixel or column at fault.
+
+Image coordinates: x = (column + 0.5) * pixel, y = (n_rows - row - 0.5) * pixel,
+i.e. the origin is the bottom-left corner of the image and y points up, so a
+plot with y up looks like the picture.
+
+The table may hold comment lines starting with ``#``; one of the form
+``# pixel_size_um = 0.5`` supplies the pixel size when none is passed.
+Override columns are :class:`surrogate.params.FibreParams` field names
+(``P0_kPa``, ``rmax_per_s``, ...); an empty cell keeps the type's value.
+
+Examples
+--------
+>>> import io, numpy as np
+>>> labels = np.array([[1, 1, 2],
+...                    [1, 2, 2]])
+>>> table = io.StringIO("fibre_id,fibre_type,P0_kPa\\n1,fast,\\n2,slow,120\\n")
+>>> s = load_section(labels, table, pixel_size_um=2.0)
+>>> s.fibre_types[2], s.fibre_params[2].P0_kPa, s.area_um2[1]
+('slow', 120.0, 12.0)
+>>> s.centroid_um[1]
+(1.6666666666666667, 2.3333333333333335)
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import re
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+from scipy import ndimage
+
+from surrogate.params import (DATA_DIR, FibreParams, ParameterError, ParameterSet,
+                              load_parameter_set)
+
+SYNTHETIC_LABELS_FILE = DATA_DIR / "synthetic_section_labels.png"
+SYNTHETIC_TABLE_FILE = DATA_DIR / "synthetic_section_fibres.csv"
+
+#: Columns of the fibre table that may override a type's parameters.
+OVERRIDE_COLUMNS = tuple(f.name for f in dataclasses.fields(FibreParams) if f.name != "name")
+
+_PIXEL_COMMENT = re.compile(r"^#\s*pixel_size_um\s*[=:]\s*(\S+)")
+
+
+class SectionError(ValueError):
+    """A cross-section (image, fibre table or pixel size) is invalid."""
+
+
+@dataclass(frozen=True)
+class Section:
+    """A validated bundle cross-section.
+
+    Attributes
+    ----------
+    labels : (rows, cols) int32, read-only; 0 background, fibre ids > 0 (image orientation)
+    pixel_size_um : edge of one square pixel, um
+    fibre_ids : sorted int64 array of the fibre ids
+    fibre_types : fibre id -> type name (e.g. 'fast', 'slow')
+    fibre_params : fibre id -> FibreParams (type parameters with the table's overrides)
+    area_um2 : fibre id -> area, um^2 (pixel count * pixel area)
+    centroid_um : fibre id -> (x, y) centroid, um (see module docstring for the axes)
+    source : where the section came from (for messages)
+    """
+
+    labels: np.ndarray
+    pixel_size_um: float
+    fibre_ids: np.ndarray
+    fibre_types: Mapping[int, str]
+    fibre_params: Mapping[int, FibreParams]
+    area_um2: Mapping[int, float]
+    centroid_um: Mapping[int, tuple]
+    source: str = ""
+
+    @property
+    def n_fibres(self) -> int:
+        return len(self.fibre_ids)
+
+    @property
+    def types(self) -> tuple:
+        """Sorted distinct type names; :meth:`type_index` indexes into it."""
+        return tuple(sorted(set(self.fibre_types.values())))
+
+    def type_index(self, fibre_id: int) -> int:
+        """Index of the fibre's type in :attr:`types`."""
+        return self.types.index(self.fibre_types[int(fibre_id)])
+
+    @property
+    def total_area_um2(self) -> float:
+        return float(sum(self.area_um2.values()))
+
+    def area_by_type_um2(self) -> dict:
+        """Total area of each fibre type, um^2."""
+        out = {t: 0.0 for t in self.types}
+        for fid, a in self.area_um2.items():
+            out[self.fibre_types[fid]] += a
+        return out
+
+    def ids_of_type(self, fibre_type: str) -> np.ndarray:
+        return np.array([f for f in self.fibre_ids if self.fibre_types[int(f)] == fibre_type], dtype=np.int64)
+
+    def contacts(self) -> np.ndarray:
+        """(k, 2) sorted pairs of fibre ids that share a pixel edge (bonded interfaces)."""
+        return fibre_contacts(self.labels)
+
+
+# ---------------------------------------------------------------------------- reading
+
+def read_label_image(image) -> np.ndarray:
+    """Read a label image (PNG/TIFF/.npy path or an array) as a 2D int64 array.
+
+    PNG and other Pillow formats are read with Pillow (8- and 16-bit grey,
+    32-bit integer, palette indices; without Pillow, grey 8/16-bit PNGs are read
+    by :mod:`fullfem._png`); ``.tif``/``.tiff`` with tifffile when installed
+    (else Pillow); ``.npy`` with :func:`numpy.load`. Float images are
+    accepted only if every value is a whole number.
+
+    Examples
+    --------
+    >>> read_label_image(np.array([[0., 3.], [3., 3.]])).tolist()
+    [[0, 3], [3, 3]]
+    """
+    where = "image array"
+    if isinstance(image, (str, Path)):
+        path = Path(image)
+        where = str(path)
+        if not path.is_file():
+            raise SectionError(f"label image not found: {path}")
+        suffix = path.suffix.lower()
+        if suffix == ".npy":
+            arr = np.load(path, allow_pickle=False)
+        elif suffix in (".tif", ".tiff"):
+            try:
+                import tifffile
+            except ImportError:           # pragma: no cover - tifffile is optional
+                arr = _read_with_pillow(path)
+            else:
+                arr = tifffile.imread(path)
+        else:
+            arr = _read_with_pillow(path)
+    else:
+        arr = np.asarray(image)
+    return _integer_labels(arr, where)
+
+
+def _read_with_pillow(path: Path) -> np.ndarray:
+    try:
+        from PIL import Image, UnidentifiedImageError
+    except ImportError:
+        return _read_without_pillow(path)
+    try:
+        with Image.open(path) as im:
+            if im.mode not in ("1", "L", "P", "I", "I;16", "I;16B", "I;16L", "F"):
+                raise SectionError(f"{path}: image mode {im.mode!r} is not a single-channel label image"
+                                   " (save the labels as 8/16-bit grey PNG, TIFF or .npy)")
+            return np.array(im)
+    except UnidentifiedImageError:
+        raise SectionError(f"{path}: not a readable image") from None
+
+
+def _read_without_pillow(path: Path) -> np.ndarray:
+    """Grey 8/16-bit PNGs are read by :mod:`fullfem._png`; other formats need Pillow."""
+    from fullfem._png import read_png_gray
+    if path.suffix.lower() != ".png":
+        raise SectionError(f"{path}: reading {path.suffix or 'this'} images needs Pillow (pip install pillow)")
+    try:
+        return read_png_gray(path)
+    except (ValueError, zlib.error) as e:
+        raise SectionError(f"{path}: {e}") from None
+
+
+def _integer_labels(arr: np.ndarray, where: str) -> np.ndarray:
+    if arr.ndim != 2:
+        raise SectionError(f"{where}: label image must be 2D, got shape {arr.shape}")
+    if arr.size == 0:
+        raise SectionError(f"{where}: label image is empty (shape {arr.shape})")
+    kind = arr.dtype.kind
+    if kind == "b":
+        arr = arr.astype(np.int64)
+    elif kind == "f":
+        bad = ~np.isfinite(arr) | (arr != np.round(arr))
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise SectionError(f"{where}: non-integer label image: pixel (row {r}, col {c}) = {float(arr[r, c])!r};"
+                               " labels must be whole numbers")
+    elif kind not in "iu":
+        raise SectionError(f"{where}: non-integer label image (dtype {arr.dtype})")
+    if kind == "u" and arr.dtype.itemsize == 8 and arr.max() > np.iinfo(np.int64).max:
+        raise SectionError(f"{where}: label {arr.max()} is too large")
+    arr = arr.astype(np.int64)
+    if arr.min() < 0:
+        r, c = np.argwhere(arr < 0)[0]
+        raise SectionError(f"{where}: negative label {arr[r, c]} at pixel (row {r}, col {c});"
+                           " background must be 0 and fibres positive")
+    return arr
+
+
+def read_fibre_table(table_csv) -> tuple[dict, float | None]:
+    """Read a fibre table ``fibre_id,fibre_type[,<FibreParams overrides>...]``.
+
+    Parameters
+    ----------
+    table_csv : path, or a text file object
+
+    Returns
+    -------
+    rows : fibre id -> (type name, {override name: value})
+    pixel_size_um : from a ``# pixel_size_um = ...`` comment line, else None
+
+    Examples
+    --------
+    >>> rows, px = read_fibre_table(io.StringIO("# pixel_size_um = 0.5\\nfibre_id,fibre_type\\n4,slow\\n"))
+    >>> rows, px
+    ({4: ('slow', {})}, 0.5)
+    """
+    if isinstance(table_csv, (str, Path)):
+        path = Path(table_csv)
+        where = str(path)
+        if not path.is_file():
+            raise SectionError(f"fibre table not found: {path}")
+        text = path.read_text()
+    else:
+        where = getattr(table_csv, "name", "fibre table")
+        text = table_csv.read()
+    pixel = None
+    lines = []
+    for line in io.StringIO(text):
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            m = _PIXEL_COMMENT.match(stripped)
+            if m:
+                try:
+                    pixel = float(m.group(1))
+                except ValueError:
+                    raise SectionError(f"{where}: pixel_size_um comment value {m.group(1)!r} is not a number") from None
+        elif stripped:
+            lines.append(line)
+    reader = csv.reader(lines)
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise SectionError(f"{where}: fibre table has no header line") from None
+    for col in ("fibre_id", "fibre_type"):
+        if col not in header:
+            raise SectionError(f"{where}: fibre table lacks column '{col}' (header: {header})")
+    if len(set(header)) != len(header):
+        raise SectionError(f"{where}: duplicate column(s) in header {header}")
+    overrides = [h for h in header if h not in ("fibre_id", "fibre_type")]
+    unknown = [h for h in overrides if h not in OVERRIDE_COLUMNS]
+    if unknown:
+        raise SectionError(f"{where}: unknown override column(s) {unknown}; allowed: {list(OVERRIDE_COLUMNS)}")
+    rows = {}
+    for n, rec in enumerate(reader, start=2):
+        rec = [v.strip() for v in rec]
+        if len(rec) != len(header):
+            raise SectionError(f"{where}: data row {n - 1} has {len(rec)} fields, header has {len(header)}")
+        d = dict(zip(header, rec))
+        try:
+            fid = int(d["fibre_id"])
+        except ValueError:
+            raise SectionError(f"{where}: fibre_id {d['fibre_id']!r} is not an integer") from None
+        if fid <= 0:
+            raise SectionError(f"{where}: fibre_id {fid} must be positive (0 is the background)")
+        if fid in rows:
+            raise SectionError(f"{where}: fibre {fid} is listed twice")
+        if not d["fibre_type"]:
+            raise SectionError(f"{where}: fibre {fid} has an empty fibre_type")
+        ov = {}
+        for name in overrides:
+            if d[name] == "":
+                continue
+            try:
+                ov[name] = float(d[name])
+            except ValueError:
+                raise SectionError(f"{where}: fibre {fid}: {name} = {d[name]!r} is not a number") from None
+        rows[fid] = (d["fibre_type"], ov)
+    if not rows:
+        raise SectionError(f"{where}: fibre table has no fibres")
+    return rows, pixel
+
+
+# ---------------------------------------------------------------------------- geometry checks
+
+def fibre_contacts(labels: np.ndarray) -> np.ndarray:
+    """(k, 2) sorted unique pairs of distinct fibre ids that are 4-neighbours.
+
+    Examples
+    --------
+    >>> fibre_contacts(np.array([[1, 2, 0, 3], [1, 1, 3, 3]])).tolist()
+    [[1, 2], [1, 3]]
+    """
+    lab = np.asarray(labels)
+    pairs = []
+    for a, b in ((lab[:, :-1], lab[:, 1:]), (lab[:-1, :], lab[1:, :])):
+        m = (a != b) & (a > 0) & (b > 0)
+        pairs.append(np.column_stack([np.minimum(a[m], b[m]), np.maximum(a[m], b[m])]))
+    p = np.vstack(pairs)
+    return np.unique(p, axis=0) if len(p) else p.reshape(0, 2)
+
+
+def check_fibre_geometry(labels: np.ndarray, what: str = "image") -> None:
+    """Raise :class:`SectionError` unless every fibre is one 4-connected piece and
+    the fibres form one 4-connected body (each touching another fibre)."""
+    ids = np.unique(labels)
+    ids = ids[ids > 0]
+    if len(ids) == 0:
+        raise SectionError(f"{what}: all background (no fibre label > 0)")
+    objects = ndimage.find_objects(labels)
+    for fid in ids:
+        sl = objects[fid - 1]
+        mask = labels[sl] == fid
+        comp, n = ndimage.label(mask)
+        if n > 1:
+            sizes = np.bincount(comp.ravel())[1:]
+            k = int(np.argsort(sizes)[0]) + 1
+            r, c = np.argwhere(comp == k)[0]
+            raise SectionError(
+                f"{what}: fibre {fid} is in {n} disconnected pieces (4-connectivity) of {sorted(sizes.tolist())}"
+                f" pixels; a smaller piece is at pixel (row {r + sl[0].start}, col {c + sl[1].start})")
+    if len(ids) > 1:
+        touching = np.unique(fibre_contacts(labels))
+        lonely = np.setdiff1d(ids, touching)
+        if len(lonely):
+            raise SectionError(f"{what}: fibre(s) {lonely.tolist()} touch no other fibre"
+                               " (fibres must be bonded into one body, 4-connectivity)")
+    body, n = ndimage.label(labels > 0)
+    if n > 1:
+        groups = []
+        for k in range(1, n + 1):
+            groups.append(np.unique(labels[body == k]).tolist())
+        raise SectionError(f"{what}: the fibres form {n} disconnected bodies (4-connectivity): {groups}")
+
+
+# ---------------------------------------------------------------------------- loading
+
+def load_section(image, table_csv, pixel_size_um: float | None = None,
+                 params: ParameterSet | None = None) -> Section:
+    """Read and validate a cross-section.
+
+    Parameters
+    ----------
+    image : label image path (PNG, TIFF, .npy) or 2D integer array
+    table_csv : fibre table path or text file object
+    pixel_size_um : pixel edge in um; default the table's ``# pixel_size_um`` comment
+    params : parameter set giving each type's FibreParams (default: shipped file)
+
+    Returns
+    -------
+    Section
+
+    Raises
+    ------
+    SectionError
+        for a bad pixel size, a non-integer, empty or all-background image, a fibre
+        id in the image without a table row or the reverse, a type without parameters,
+        unknown override columns or invalid override values, a fibre in disconnected
+        pieces, a fibre touching no other fibre or a bundle of several bodies.
+    """
+    labels = read_label_image(image)
+    src = str(image) if isinstance(image, (str, Path)) else "image array"
+    rows, px_table = read_fibre_table(table_csv)
+    if pixel_size_um is None:
+        pixel_size_um = px_table
+    if pixel_size_um is None:
+        raise SectionError("no pixel size: pass pixel_size_um or add '# pixel_size_um = ...' to the table")
+    try:
+        px = float(pixel_size_um)
+    except (TypeError, ValueError):
+        raise SectionError(f"pixel_size_um = {pixel_size_um!r} is not a number") from None
+    if not (math.isfinite(px) and px > 0):
+        raise SectionError(f"pixel_size_um = {pixel_size_um!r} must be a finite number > 0")
+    if params is None:
+        params = load_parameter_set()
+
+    ids = np.unique(labels)
+    ids = ids[ids > 0]
+    if len(ids) == 0:
+        raise SectionError(f"{src}: all background (no fibre label > 0), shape {labels.shape}")
+    no_row = np.setdiff1d(ids, list(rows)).tolist()
+    if no_row:
+        raise SectionError(f"{src}: fibre id(s) {no_row} in the image have no row (type) in the fibre table")
+    not_in_image = sorted(set(rows) - set(ids.tolist()))
+    if not_in_image:
+        raise SectionError(f"fibre table: fibre id(s) {not_in_image} do not occur in the image {src}")
+
+    fibre_params = {}
+    for fid in ids.tolist():
+        ftype, ov = rows[fid]
+        try:
+            base = params[ftype]
+        except ParameterError as e:
+            raise SectionError(f"fibre {fid}: type '{ftype}' has no parameters ({e})") from None
+        try:
+            fibre_params[fid] = base.replace(**ov) if ov else base
+        except ParameterError as e:
+            raise SectionError(f"fibre {fid}: invalid parameter override: {e}") from None
+
+    check_fibre_geometry(labels, src)
+
+    # The ids are validated: compact int32 labels, areas and centroids by bincount.
+    lab = labels.astype(np.int32)
+    lab.setflags(write=False)
+    n_rows, n_cols = lab.shape
+    counts = np.bincount(lab.ravel())
+    rr, cc = np.indices(lab.shape)
+    sx = np.bincount(lab.ravel(), weights=cc.ravel() + 0.5)
+    sy = np.bincount(lab.ravel(), weights=n_rows - rr.ravel() - 0.5)
+    area = {fid: float(counts[fid]) * px * px for fid in ids.tolist()}
+    cen = {fid: (float(sx[fid] / counts[fid] * px), float(sy[fid] / counts[fid] * px)) for fid in ids.tolist()}
+    return Section(labels=lab, pixel_size_um=px, fibre_ids=ids.astype(np.int64),
+                   fibre_types=MappingProxyType({f: rows[f][0] for f in ids.tolist()}),
+                   fibre_params=MappingProxyType(fibre_params),
+                   area_um2=MappingProxyType(area), centroid_um=MappingProxyType(cen), source=src)
+
+
+def load_synthetic_section(params: ParameterSet | None = None) -> Section:
+    """The shipped synthetic 19-fibre section (``data/synthetic_section_*``, made by
+    ``data/make_synthetic_section.py``): 9 fast and 10 slow fibres, 0.5 um pixels.
+
+    Examples
+    --------
+    >>> s = load_synthetic_section()
+    >>> s.n_fibres, len(s.ids_of_type("fast")), len(s.ids_of_type("slow"))
+    (19, 9, 10)
+    """
+    return load_section(SYNTHETIC_LABELS_FILE, SYNTHETIC_TABLE_FILE, None, params)

@@ -1,0 +1,74 @@
+"""Element kernel: consistent tangent vs central differences of the residual (fullfem.element)."""
+import numpy as np
+import pytest
+
+from fullfem.element import element_loop
+from fullfem.material import mooney_rivlin, neo_hookean, spec_matrix
+from fullfem.mesh import DN_GAUSS, block_mesh
+from surrogate.hill import isometric_equilibrium
+from surrogate.params import load_fibre_params
+
+FP = load_fibre_params()["fast"].packed()
+
+
+def one_element(seed=0):
+    m = block_mesh(10.0, 12.0, 15.0, 1, 1, 1)
+    rng = np.random.default_rng(seed)
+    X = m.nodes + rng.uniform(-1.0, 1.0, m.nodes.shape)       # distorted hexahedron
+    return X, m.hexes
+
+
+def run(X, conn, u, mat, fibre, act, dt, lm, n0, want_K=True):
+    fe, Ke = np.zeros((1, 24)), np.zeros((1, 24, 24))
+    lmn, gp = np.zeros((1, 8)), np.zeros((1, 8, 3))
+    st, th = np.zeros(1, np.int64), np.zeros(1)
+    element_loop(X, conn, u, DN_GAUSS, 0, 1, np.zeros(1, np.int64), np.array([mat.law]), mat.params[None],
+                 np.array([0 if fibre else -1]), FP[None], n0[None], np.array([act]), lm, dt, want_K,
+                 fe, Ke, lmn, gp, st, th)
+    assert st[0] == 0
+    return fe[0].copy(), Ke[0].copy(), lmn[0].copy(), gp[0].copy()
+
+
+MATERIALS = {"spec": spec_matrix(), "mooney-rivlin": mooney_rivlin(1.25, 0.4, 1000.0),
+             "neo-hookean": neo_hookean(2.5, 1000.0 - 5.0 / 3.0)}
+
+
+@pytest.mark.parametrize("law", sorted(MATERIALS))
+@pytest.mark.parametrize("fibre, act, dt", [(False, 0.0, 1.0), (True, 0.0, 1.0),
+                                            (True, 1.0, 1e-4), (True, 1.0, 1.0)])
+def test_tangent_matches_central_differences(law, fibre, act, dt):
+    X, conn = one_element()
+    rng = np.random.default_rng(1)
+    u = rng.uniform(-0.4, 0.4, X.shape)
+    u[:, 2] += 0.04 * X[:, 2]                                   # stretch along the fibre
+    n0 = np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
+    lm = np.full((1, 8), isometric_equilibrium(FP)[0])
+    mat = MATERIALS[law]
+    fe, Ke, lmn, gp = run(X, conn, u, mat, fibre, act, dt, lm, n0)
+    if fibre and act > 0:
+        assert (gp[:, 2] > 50.0).all()                           # active stress present
+        assert not np.allclose(lmn, lm[0])                       # trial CE state moved
+    h = 1e-6
+    Kfd = np.zeros((24, 24))
+    for j in range(24):
+        a, i = divmod(j, 3)
+        up, um = u.copy(), u.copy()
+        up[conn[0, a], i] += h
+        um[conn[0, a], i] -= h
+        Kfd[:, j] = (run(X, conn, up, mat, fibre, act, dt, lm, n0, False)[0]
+                     - run(X, conn, um, mat, fibre, act, dt, lm, n0, False)[0]) / (2 * h)
+    scale = np.abs(Ke).max()
+    assert np.abs(Ke - Kfd).max() <= 1e-6 * scale
+    assert np.abs(Ke - Ke.T).max() <= 1e-12 * scale
+
+
+def test_rigid_motion_gives_no_force_and_committed_state_is_kept():
+    X, conn = one_element(2)
+    c, s = np.cos(0.3), np.sin(0.3)
+    Q = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    u = X @ Q.T - X + np.array([1.0, 2.0, 3.0])
+    lm = np.ones((1, 8))
+    fe, _, lmn, gp = run(X, conn, u, spec_matrix(), True, 0.0, 1.0, lm, np.array([0.0, 0.0, 1.0]))
+    assert np.abs(fe).max() < 1e-10
+    np.testing.assert_allclose(gp[:, 0], 1.0, atol=1e-12)        # J
+    np.testing.assert_allclose(gp[:, 1], 1.0, atol=1e-12)        # lambda_f

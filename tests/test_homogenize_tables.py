@@ -1,0 +1,178 @@
+"""homogenize.tables: schemas, CSV round trip, table comparison and its CLI."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from homogenize.compare import main as compare_main
+from homogenize.extract import slack_line_fit
+from homogenize.hill_fit import fit_hill, hill_stress
+from homogenize.tables import (SCHEMAS, TableError, compare_tables, crossval_from_fv_points,
+                               fv_point_row, hill_params_row, read_table, slack_fit_row,
+                               write_schema, write_table)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _fv_rows():
+    rows = []
+    for model, scale in (("fe", 1.0), ("surrogate", 1.01)):
+        for lf in (0.1, 0.3, 0.5):
+            rows.append({"level": "bundle", "model": model, "load_fraction": lf,
+                         "velocity_L0_per_s": scale * (1 - lf) / (1 + 8 * lf),
+                         "stress_kPa": 140 * lf, "P0_kPa": 140.0, "protocol": "load_clamp"})
+    return rows
+
+
+def make_tables(d: Path) -> Path:
+    V = np.linspace(0.05, 0.8, 8)
+    fit = fit_hill(V, hill_stress(V, 140.0, 0.9, 8.5))
+    write_table("hill_params", [hill_params_row("bundle", "fe", fit)], d)
+    fv = pd.DataFrame(_fv_rows())
+    write_table("fv_points", fv, d)
+    write_table("crossval", crossval_from_fv_points(fv, "fe", "surrogate"), d)
+    dls = [0.09, 0.11, 0.13]
+    write_table("slack", [{"level": "fibre_fast", "model": "fe", "dL_fraction": x,
+                           "recovery_time_s": (x - 0.075) / 1.63, "reference": "step_end"}
+                          for x in dls], d)
+    write_table("slack_fit", [slack_fit_row("fibre_fast", "fe",
+                                            slack_line_fit(dls, [(x - 0.075) / 1.63 for x in dls]))], d)
+    return d
+
+
+@pytest.fixture
+def ref(tmp_path):
+    return make_tables(tmp_path / "ref")
+
+
+def test_round_trip_and_schema_sidecar(ref):
+    hp = read_table("hill_params", ref)
+    assert list(hp.columns[:4]) == ["level", "model", "fit_space", "free_params"]
+    assert hp["Vmax_L0_per_s"].iloc[0] == pytest.approx(0.9, rel=1e-6)
+    assert hp["level"].iloc[0] == "bundle"
+    fv = read_table("fv_points", ref)
+    assert fv["velocity_L0_per_s"].tolist() == [r["velocity_L0_per_s"] for r in _fv_rows()]
+    md = (ref / "tables_schema.md").read_text()
+    for name, s in SCHEMAS.items():
+        assert f"## {name}.csv" in md
+        assert all(f"| {c.name} |" in md for c in s.columns)
+    js = json.loads((ref / "tables_schema.json").read_text())
+    assert js["crossval"]["keys"] == ["level", "model_a", "model_b", "quantity", "load_fraction"]
+    cv = read_table("crossval", ref)
+    assert cv["rel_error"].to_numpy() == pytest.approx(0.01, rel=1e-9)
+
+
+def test_write_validation(tmp_path):
+    with pytest.raises(TableError, match="lacks required column.*velocity_L0_per_s"):
+        write_table("fv_points", [{"level": "b", "model": "fe", "load_fraction": 0.3}], tmp_path)
+    with pytest.raises(TableError, match="undocumented column.*colour"):
+        write_table("slack", [{"level": "b", "model": "fe", "dL_fraction": 0.1,
+                               "recovery_time_s": 0.01, "colour": "red"}], tmp_path)
+    with pytest.raises(TableError, match="unknown table"):
+        write_table("hill", [], tmp_path)
+    write_schema(tmp_path / "s")
+    assert (tmp_path / "s" / "tables_schema.json").is_file()
+
+
+def test_identical_tables_pass(ref, tmp_path):
+    new = make_tables(tmp_path / "new")
+    r = compare_tables(new, ref)
+    assert r.ok, r.format_text()
+    assert set(r.tables) == set(SCHEMAS) and r.n_values > 50
+    assert "no differences" in r.format_text()
+
+
+def test_perturbed_value_reported_with_row_and_column(ref, tmp_path):
+    new = make_tables(tmp_path / "new")
+    fv = read_table("fv_points", new)
+    sel = (fv.model == "surrogate") & (fv.load_fraction == 0.3)
+    fv.loc[sel, "velocity_L0_per_s"] *= 1.02
+    write_table("fv_points", fv, new)
+    r = compare_tables(new, ref, tolerances={"fv_points.velocity_L0_per_s": 0.01})
+    assert not r.ok
+    (d,) = r.differences
+    assert (d.table, d.kind, d.column) == ("fv_points", "value", "velocity_L0_per_s")
+    assert d.key == "level=bundle, model=surrogate, load_fraction=0.3"
+    assert d.rel_diff == pytest.approx(0.02, rel=1e-6) and d.rtol == 0.01
+    text = r.format_text()
+    assert "velocity_L0_per_s" in text and "model=surrogate" in text and "rtol=0.01" in text
+    # within a looser tolerance: passes; per-table wildcard also works
+    assert compare_tables(new, ref, tolerances={"velocity_L0_per_s": 0.05}).ok
+    assert compare_tables(new, ref, tolerances={"fv_points.*": (0.05, 0.0)}).ok
+    assert not compare_tables(new, ref, rtol=1e-3).ok
+
+
+def test_missing_row_column_and_table(ref, tmp_path):
+    new = make_tables(tmp_path / "new")
+    sl = read_table("slack", new)
+    write_table("slack", sl[sl.dL_fraction != 0.11], new)
+    hp = read_table("hill_params", new).drop(columns=["kc_se"])
+    write_table("hill_params", hp, new)
+    (new / "crossval.csv").unlink()
+    r = compare_tables(new, ref)
+    kinds = {(d.table, d.kind): d for d in r.differences}
+    assert kinds[("slack", "missing_row")].key == "level=fibre_fast, model=fe, dL_fraction=0.11"
+    assert kinds[("hill_params", "missing_column")].column == "kc_se"
+    assert ("crossval", "missing_table") in kinds
+    # the reverse direction: extra row and extra table
+    r2 = compare_tables(ref, new)
+    kinds2 = {(d.table, d.kind) for d in r2.differences}
+    assert {("slack", "extra_row"), ("hill_params", "extra_column"),
+            ("crossval", "extra_table")} <= kinds2
+
+
+def test_text_columns_and_nan(ref, tmp_path):
+    new = make_tables(tmp_path / "new")
+    hp = read_table("hill_params", new)
+    hp["ci_method"] = "none"
+    write_table("hill_params", hp, new)
+    r = compare_tables(new, ref, tables=["hill_params"])
+    assert [d.column for d in r.differences] == ["ci_method"]
+    fv = read_table("fv_points", ref)
+    fv["drift_rel"] = np.nan       # NaN in both: equal
+    write_table("fv_points", fv, ref)
+    write_table("fv_points", fv, new)
+    assert compare_tables(new, ref, tables=["fv_points"]).ok
+
+
+def test_cli_exit_codes(ref, tmp_path, capsys):
+    new = make_tables(tmp_path / "new")
+    assert compare_main([str(new), str(ref)]) == 0
+    sf = read_table("slack_fit", new)
+    sf["V0_L0_per_s"] *= 1.1
+    write_table("slack_fit", sf, new)
+    capsys.readouterr()
+    assert compare_main([str(new), str(ref), "--tol", "V0_L0_per_s=0.01"]) == 1
+    out = capsys.readouterr().out
+    assert "V0_L0_per_s" in out and "level=fibre_fast, model=fe" in out
+    assert compare_main([str(new), str(ref), "--tol", "V0_L0_per_s=0.2:0"]) == 0
+    assert compare_main([str(new), str(tmp_path / "nowhere")]) == 2
+    p = subprocess.run([sys.executable, "-m", "homogenize.compare", str(new), str(ref)],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1 and "slack_fit" in p.stdout
+
+
+def test_row_builders_from_extractors(tmp_path):
+    from homogenize.extract import load_clamp_velocity, slack_recovery_time
+    from homogenize.tables import slack_row
+    t = np.arange(-0.01, 0.1, 1e-4)
+    df = pd.DataFrame({"time_s": t, "length_L0": np.where(t < 0, 1.0, 0.97 - 0.4 * t),
+                       "stress_kPa": np.where(t < 0, 140.0, 42.0)})
+    lc = load_clamp_velocity(df, P0_kPa=140.0)
+    row = fv_point_row("fibre_fast", "surrogate", 0.3, lc, P0_kPa=140.0)
+    sl = pd.DataFrame({"time_s": t, "length_L0": np.where(t < 0, 1.0, 0.9),
+                       "stress_kPa": np.where(t < 0, 140.0, np.maximum(0.0, 1e3 * (t - 0.05)))})
+    srow = slack_row("fibre_fast", "surrogate", 0.1, slack_recovery_time(sl, 140.0), 140.0)
+    write_table("fv_points", [row], tmp_path)
+    write_table("slack", [srow], tmp_path)
+    fv = read_table("fv_points", tmp_path)
+    assert fv["velocity_L0_per_s"].iloc[0] == pytest.approx(0.4, rel=1e-9)
+    assert fv["measured_load_fraction"].iloc[0] == pytest.approx(0.3, rel=1e-12)
+    assert fv["window_end_reason"].iloc[0] == "budget"
+    s = read_table("slack", tmp_path)
+    assert s["t_recovered_s"].iloc[0] == pytest.approx(0.05 + 1.4e-3, abs=1e-12)
+    assert s["reference"].iloc[0] == "step_end"

@@ -1,0 +1,54 @@
+"""Tests of the shipped synthetic 19-fibre section (data/make_synthetic_section.py)."""
+import numpy as np
+import pytest
+
+from fullfem.section import SYNTHETIC_LABELS_FILE, load_synthetic_section, read_label_image
+from fullfem.synthetic_section import TARGET_AREA_UM2, make_synthetic_labels
+
+
+@pytest.fixture(scope="module")
+def section():
+    return load_synthetic_section()
+
+
+def test_counts_and_types(section):
+    assert section.n_fibres == 19
+    assert len(section.ids_of_type("fast")) == 9
+    assert len(section.ids_of_type("slow")) == 10
+    assert section.fibre_ids.tolist() == list(range(1, 20))
+    assert section.pixel_size_um == 0.5
+
+
+@pytest.mark.parametrize("fibre_type", ["fast", "slow"])
+def test_areas_within_one_percent(section, fibre_type):
+    area = section.area_by_type_um2()[fibre_type]
+    assert area == pytest.approx(TARGET_AREA_UM2[fibre_type], rel=0.01)
+
+
+def test_round_bundle_of_about_180_um(section):
+    d_equiv = 2 * np.sqrt(section.total_area_um2 / np.pi)
+    assert 170 < d_equiv < 195
+    rows, cols = np.nonzero(section.labels)
+    extent_um = np.array([np.ptp(rows), np.ptp(cols)]) * section.pixel_size_um
+    assert np.all((160 < extent_um) & (extent_um < 210))
+
+
+def test_types_intermingled(section):
+    """Every fibre is bonded to at least one fibre of the other type."""
+    pairs = section.contacts()
+    for fid in section.fibre_ids:
+        nb = pairs[(pairs == fid).any(axis=1)].ravel()
+        neighbour_types = {section.fibre_types[int(n)] for n in nb if n != fid}
+        other = "slow" if section.fibre_types[int(fid)] == "fast" else "fast"
+        assert other in neighbour_types, f"fibre {fid} has no {other} neighbour"
+
+
+def test_16_bit_png_shipped():
+    from fullfem._png import read_png_gray
+    assert read_png_gray(SYNTHETIC_LABELS_FILE).dtype == np.uint16
+
+
+def test_generator_reproduces_shipped_image(section):
+    labels, types = make_synthetic_labels()
+    assert np.array_equal(labels, read_label_image(SYNTHETIC_LABELS_FILE))
+    assert types == dict(section.fibre_types)

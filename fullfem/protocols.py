@@ -112,6 +112,14 @@ class Specimen:
                                   @ np.array([hill.isometric_equilibrium(p.packed())[1]
                                               for p in self.fibre_params]) / vol.sum())
         self._iso = None
+        self._rest = self._snapshot()            # undeformed, SE slack (lm = 1), no forces
+
+    def eccentric_capacity_kPa(self) -> float:
+        """Largest nominal stress the CEs can ever hold, sum over types of phi P0 f_len (kPa)."""
+        fib_of = self.problem.fib_of
+        vol = self.mesh.element_volumes()
+        phi = np.bincount(np.maximum(fib_of, 0), vol * (fib_of >= 0), len(self.fibre_params)) / vol.sum()
+        return float(sum(f * p.P0_kPa * p.fv_ecc_max for f, p in zip(phi, self.fibre_params)))
 
     # ---------------------------------------------------------------- state
     def _snapshot(self):
@@ -240,14 +248,11 @@ class Specimen:
         """Isometric activation from rest (SE slack, CE at lm = 1): f_a rises from t = 0."""
         ctrl = ctrl or StepControl(dt0_s=1e-3, dt_max_s=0.05)
         p = self.problem
-        if self._iso is not None:
-            self._restore(self._iso[0])
-        p.set_ce_state(1.0)
+        self._restore(self._rest)
         S = float(np.mean([f.S_per_s for f in self.fibre_params]))
         a = lambda t: hill.activation(t, 0.0, math.inf, S, 0.0, activation)
         df = self._march(duration_s, lambda t: ("u", 0.0), a, ctrl, what="isometric", vtu=vtu_dir)
         df.attrs.update(protocol="isometric", area_um2=self.area_um2, L0_um=self.L0_um)
-        self._iso = None
         return df
 
     def load_clamp(self, load_fraction: float, duration_s: float = 0.1,
@@ -256,6 +261,12 @@ class Specimen:
         if not (0 < load_fraction):
             raise ValueError(f"load_fraction = {load_fraction} violates rule > 0")
         P_iso = self.isometric_state()
+        cap = self.eccentric_capacity_kPa()
+        if load_fraction * P_iso >= cap:
+            raise ValueError(
+                f"{self.name}: load {load_fraction} P_iso = {load_fraction * P_iso:.4g} kPa is not reachable:"
+                f" it exceeds the CE's eccentric capacity sum(phi P0 f_len) = {cap:.4g} kPa; only the"
+                f" passive PE could hold it, after a large, instantaneous stretch")
         F = load_fraction * P_iso * self.area_um2
         df = self._march(duration_s, lambda t: ("F", F), lambda t: 1.0, ctrl or StepControl(),
                          what=f"load_clamp p={load_fraction}", vtu=vtu_dir)

@@ -1,0 +1,93 @@
+"""Protocol layer on a coarse 3D fibre: controls, outputs, errors, VTU."""
+import meshio
+import numpy as np
+import pytest
+
+from fullfem.protocols import ProtocolError, StepControl, fibre_specimen
+from fullfem.solver import ConvergenceError
+from surrogate import load_parameter_set
+
+PS = load_parameter_set()
+
+
+@pytest.fixture(scope="module")
+def fast():
+    return fibre_specimen(PS["fast"], diameter_um=80.0, preset="coarse")
+
+
+def test_load_clamp_holds_the_prescribed_force_and_shortens(fast):
+    P_iso = fast.isometric_state()
+    df = fast.load_clamp(0.4, duration_s=0.02)
+    assert df.attrs["P_iso_kPa"] == P_iso
+    assert df.stress_kPa.iloc[1:].to_numpy() == pytest.approx(0.4 * P_iso, rel=1e-7)
+    L = df.length_L0.to_numpy()
+    assert L[1] < 0.99 and np.all(np.diff(L[1:]) < 0)          # recoil, then shortening
+    assert df.dt_s.iloc[1] == pytest.approx(1e-4) and df.dt_s.max() == pytest.approx(2e-3)
+    assert np.all(df.newton_iterations.iloc[1:] >= 1)
+    # every release starts from the same, reused isometric state
+    df2 = fast.load_clamp(0.4, duration_s=0.005)
+    n = len(df2) - 1                                           # the last step is cut to end at 5 ms
+    assert df2.length_L0.to_numpy()[:n] == pytest.approx(L[:n], rel=1e-12)
+
+
+def test_isometric_activation_rises_to_the_steady_state(fast):
+    P_iso = fast.isometric_state()
+    df = fast.isometric(duration_s=30.0, ctrl=StepControl(dt0_s=1e-3, dt_max_s=0.5))
+    s = df.stress_kPa.to_numpy()
+    rise = s[: np.argmax(s > 0.99 * P_iso)]
+    assert s[0] == pytest.approx(0.0, abs=1e-9) and rise.size > 5 and np.all(np.diff(rise) > 0)
+    # slight overshoot (3D redistribution), then slow relaxation to the steady state
+    tail = s[np.argmax(s):]
+    assert s.max() < 1.001 * P_iso and np.all(np.diff(tail) < 0)
+    assert s[-1] == pytest.approx(P_iso, rel=2e-4)
+    assert df.length_L0.to_numpy() == pytest.approx(1.0)
+    assert fast.isometric_state() == P_iso                     # state restored afterwards
+
+
+def test_isovelocity_follows_the_prescribed_length(fast):
+    df = fast.isovelocity(0.2, duration_s=0.15)
+    assert df.length_L0.to_numpy() == pytest.approx(1.0 - 0.2 * df.time_s.to_numpy(), abs=1e-12)
+    s = df.stress_kPa.to_numpy()
+    assert np.all(np.diff(s) < 0) and s[-1] < 0.65 * s[0]     # 1D law: 0.57 P_iso at 3 % shortening
+
+
+def test_unreachable_load_is_refused_before_any_step(fast):
+    with pytest.raises(ValueError, match="not reachable.*eccentric capacity"):
+        fast.load_clamp(2.5)
+    with pytest.raises(ValueError, match="load_fraction"):
+        fast.load_clamp(-0.1)
+
+
+def test_failed_step_raises_with_history_and_keeps_the_last_state(fast, monkeypatch):
+    fast.isometric_state()
+    prob = fast.problem
+    real_step = prob.step
+    calls = {"n": 0}
+
+    def flaky(dt, activation=0.0, **kw):
+        calls["n"] += 1
+        if calls["n"] > 4:
+            raise ConvergenceError("synthetic failure", {})
+        return real_step(dt, activation, **kw)
+
+    monkeypatch.setattr(prob, "step", flaky)
+    with pytest.raises(ProtocolError) as e:
+        fast.load_clamp(0.3, duration_s=0.05, ctrl=StepControl(max_cuts=2))
+    err = e.value
+    assert len(err.partial) == 5                                 # t = 0 and 4 converged steps
+    t_last = err.partial.time_s.iloc[-1]
+    assert f"t = {t_last:.6g} s" in str(err) and "after 2 cut-backs" in str(err)
+    assert prob.time == pytest.approx(t_last)                   # committed state = last converged
+
+
+def test_vtu_time_series(fast, tmp_path):
+    fast.load_clamp(0.5, duration_s=0.004, vtu_dir=tmp_path)
+    files = sorted(tmp_path.glob("*.vtu"))
+    assert files and (tmp_path / "load_clamp.pvd").is_file()
+    m = meshio.read(files[-1])
+    assert m.points.shape == (fast.mesh.n_nodes, 3)
+    for name in ("fibre_stress_kPa", "lambda_m", "J"):
+        assert name in m.cell_data and np.all(np.isfinite(m.cell_data[name][0]))
+    assert "displacement_um" in m.point_data
+    pvd = (tmp_path / "load_clamp.pvd").read_text()
+    assert pvd.count("<DataSet") == len(files)

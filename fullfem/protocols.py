@@ -168,6 +168,23 @@ class Specimen:
         self.problem.set_displacement(self.grip, 0.0)
         return self._iso[1]
 
+    def min_tangent_eigenvalue(self, dt_s: float = 1e-3, activation: float = 1.0) -> float:
+        """Smallest eigenvalue (nN/um) of the free-free tangent at the committed state.
+
+        Negative means the quasi-static equilibrium found is unstable (e.g. a
+        compressed fibre that would buckle). Shift-invert Lanczos (eigsh) around 0.
+        """
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import eigsh
+        p = self.problem
+        free, presc, ff, fp, _ = p._free_partition()
+        _, data, _ = p.assemble(p.U, dt_s, p._activation(activation), True)
+        K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
+        K = 0.5 * (K + K.T)
+        scale = float(abs(K.diagonal()).mean())
+        vals = eigsh(K, k=1, sigma=-1e-3 * scale, which="LM", return_eigenvectors=False)
+        return float(vals[0])
+
     # -------------------------------------------------------------- records
     def _row(self, t, act, dt, iters) -> dict:
         p = self.problem
@@ -206,8 +223,12 @@ class Specimen:
 
     # ------------------------------------------------------------- marching
     def _march(self, t_end: float, drive: Callable[[float], tuple], act: Callable[[float], float],
-               ctrl: StepControl, breakpoints=(), what="protocol", vtu=None, vtu_every=10) -> pd.DataFrame:
-        """Step from t = 0 to t_end; ``drive(t)`` gives ('u', um) or ('F', nN) at time t."""
+               ctrl: StepControl, breakpoints=(), what="protocol", vtu=None, vtu_every=10,
+               on_breakpoint=None) -> pd.DataFrame:
+        """Step from t = 0 to t_end; ``drive(t)`` gives ('u', um) or ('F', nN) at time t.
+
+        ``on_breakpoint(t)`` is called when a breakpoint is reached (state committed).
+        """
         p = self.problem
         rows = [self._row(0.0, act(0.0), 0.0, 0)]
         vtu = None if vtu is None else {"dir": vtu, "name": what.split()[0], "steps": []}
@@ -240,6 +261,8 @@ class Specimen:
             if n % vtu_every == 0 or t >= t_end * (1 - 1e-12):
                 self._write_vtu(vtu, n, t)
             dt = min(h * ctrl.grow, ctrl.dt_max_s) if it <= ctrl.easy_iterations else h
+            if on_breakpoint is not None and abs(t - nxt) <= 1e-12 * max(nxt, 1.0) and nxt < t_end:
+                on_breakpoint(t)
         return pd.DataFrame(rows)
 
     # ------------------------------------------------------------ protocols
@@ -286,18 +309,34 @@ class Specimen:
         return df
 
     def slack_test(self, dL_fraction: float, ramp_s: float = 1e-3, hold_s: float = 0.3,
-                   ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
-        """Shortening by dL_fraction L0, linear within ``ramp_s``, then hold."""
+                   ctrl: StepControl | None = None, vtu_dir=None,
+                   check_stability: bool = True) -> pd.DataFrame:
+        """Shortening by dL_fraction L0, linear within ``ramp_s``, then hold.
+
+        Loss of stability: once the SE is slack only the soft matrix resists the
+        compression and a slender cylinder can buckle. The march follows the
+        symmetric (unbuckled) quasi-static path, which the symmetric mesh and loading
+        keep; with ``check_stability`` the smallest eigenvalue of the tangent at the
+        end of the ramp (the most compressed state) is stored in
+        ``df.attrs['min_tangent_eigenvalue_nN_per_um']`` and ``df.attrs['stable']``
+        says whether that path is stable there. A negative value means a real fibre
+        would buckle sideways; the recovery time along the symmetric path is then
+        the unbuckled one.
+        """
         if not (0 < dL_fraction < 1):
             raise ValueError(f"dL_fraction = {dL_fraction} violates rule 0 < dL < 1")
         P_iso = self.isometric_state()
         L0 = self.L0_um
         ctrl = ctrl or StepControl(dt0_s=ramp_s / 10, dt_max_s=1e-3)
         drive = lambda t: ("u", -dL_fraction * L0 * min(t / ramp_s, 1.0))
+        eig = {}
+        check = (lambda t: eig.setdefault("value", self.min_tangent_eigenvalue())) if check_stability else None
         df = self._march(ramp_s + hold_s, drive, lambda t: 1.0, ctrl, breakpoints=[ramp_s],
-                         what=f"slack_test dL={dL_fraction}", vtu=vtu_dir)
+                         what=f"slack_test dL={dL_fraction}", vtu=vtu_dir, on_breakpoint=check)
         df.attrs.update(protocol="slack_test", dL_fraction=dL_fraction, ramp_s=ramp_s, P_iso_kPa=P_iso,
                         area_um2=self.area_um2, L0_um=self.L0_um)
+        if "value" in eig:
+            df.attrs.update(min_tangent_eigenvalue_nN_per_um=eig["value"], stable=eig["value"] > 0)
         return df
 
 

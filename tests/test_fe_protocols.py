@@ -91,3 +91,15 @@ def test_vtu_time_series(fast, tmp_path):
     assert "displacement_um" in m.point_data
     pvd = (tmp_path / "load_clamp.pvd").read_text()
     assert pvd.count("<DataSet") == len(files)
+
+
+def test_slack_test_reports_stability_and_recovers(fast):
+    df = fast.slack_test(0.11, hold_s=0.05)
+    P_iso = df.attrs["P_iso_kPa"]
+    assert df.length_L0.iloc[-1] == pytest.approx(0.89, abs=1e-12)
+    assert "min_tangent_eigenvalue_nN_per_um" in df.attrs and isinstance(df.attrs["stable"], bool)
+    s = df.stress_kPa.to_numpy()
+    assert s.min() < 0.01 * P_iso and s[-1] > 0.01 * P_iso      # slack, then tension recovers
+    # the isometric state is stable; compression softens the tangent
+    fast.isometric_state()
+    assert fast.min_tangent_eigenvalue() > df.attrs["min_tangent_eigenvalue_nN_per_um"]

@@ -244,27 +244,32 @@ def steady_unit(lf, v, a, p):
     """
     k = p[K]
     pe = p_pe(lf, p)[0]
-    fv = f_v((1.0 + k) * v, p)[0]
-    cap = a * p[P0] * fv                  # CE force per unit f_l
-    lm_slack = (1.0 + k) * lf - k
+    cap = a * p[P0] * f_v((1.0 + k) * v, p)[0]      # CE force per unit f_l
+    c = (1.0 + k) * lf
     if cap <= 0.0:
-        return pe, lm_slack
-    # Newton on h(ls) = ls - 1 - log1p(cap f_l(lm) / beta) / alpha, h' >= 1 - k cap max|f_l'| / (alpha beta) > 0.
-    ls = p_se_inverse(cap * f_l(lm_slack, p)[0], p)
+        return pe, c - k
+    # Newton on h(ls) = ls - 1 - log1p(cap f_l(lm) / beta) / alpha from the slack length;
+    # h' >= 1 - k cap max|f_l'| / (alpha beta) > 0 (the FibreParams uniqueness rule).
+    lmin = p[LMIN]
+    invw = 1.0 / (p[LOPT] - lmin)
+    inva = 1.0 / p[ALPHA]
+    beta = p[BETA]
+    ls = 1.0
     for _ in range(50):
-        lm = (1.0 + k) * lf - k * ls
-        fl, dfl = f_l(lm, p)
-        q = cap * fl
-        h = ls - 1.0 - math.log1p(q / p[BETA]) / p[ALPHA]
-        dh = 1.0 + k * cap * dfl / (p[ALPHA] * (p[BETA] + q))
+        y = (c - k * ls - lmin) * invw
+        if y < 0.0:
+            y = 0.0
+        e = math.exp(0.5 * (1.0 - y * y))
+        q = cap * y * e
+        h = ls - 1.0 - math.log1p(q / beta) * inva
+        dh = 1.0 + k * cap * (1.0 - y * y) * e * invw * inva / (beta + q)
         step = h / dh
         ls -= step
-        if abs(step) <= 1e-15:
+        if abs(step) <= 1e-8:          # quadratic convergence: the error is now ~1e-16
             break
-    if ls < 1.0:
-        ls = 1.0
-    lm = (1.0 + k) * lf - k * ls
-    return pe + p_se(ls, p)[0], lm
+    if ls <= 1.0:
+        return pe, c - k
+    return pe + beta * math.expm1(p[ALPHA] * (ls - 1.0)), c - k * ls
 
 
 @njit(cache=True)

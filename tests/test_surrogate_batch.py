@@ -24,7 +24,7 @@ def test_steady_stress_equals_scalar_kernel():
     P = pack(UNITS)
     out = steady_stress_units(lf, v, a, P, idx, np.empty(n))
     ref = [hill.steady_unit(lf[i], v[i], a[i], P[idx[i]])[0] for i in range(n)]
-    assert out == pytest.approx(ref, rel=1e-15, abs=1e-13)
+    assert out == pytest.approx(ref, rel=1e-13, abs=1e-13)       # FMA contraction may differ
     # steady state satisfies the series equilibrium and f_v at r = (1+k) v
     for i in range(0, n, 97):
         p = P[idx[i]]

@@ -2,7 +2,8 @@
 
 Default block: 50 x 50 x 500 um meshed 20 x 20 x 52 (23,373 nodes, 20,800 hexes,
 68,796 free dofs with z = 0 clamped and a rigid grip at z = L): SPEC matrix + fast
-fibres, activated (a = 1, dt = 1 ms) at a 2 % stretch with a small random perturbation.
+fibres, at the equilibrium of a passive 2 % stretch, assembled for an activation step
+(a = 1, dt = 1 ms, CE at its isometric equilibrium stretch).
 
 Example::
 
@@ -16,6 +17,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+import warnings
 
 import numpy as np
 
@@ -38,10 +41,14 @@ def main(argv=None):
     ap.add_argument("--ny", type=int, default=20)
     ap.add_argument("--nz", type=int, default=52)
     ap.add_argument("--repeat", type=int, default=5, help="assemblies to time")
-    ap.add_argument("--solvers", default="superlu,amg,pardiso")
+    ap.add_argument("--solvers", default="amg,superlu,pardiso")
+    ap.add_argument("--step-solver", default="amg", help="linear solver of the passive Newton step")
     ap.add_argument("--tol", type=float, default=1e-8, help="relative tolerance of iterative solvers")
+    ap.add_argument("--superlu-max-dofs", type=float, default=30000,
+                    help="skip superlu above this size (67k dofs took > 17 min and > 5 GB on 2 shared cores)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "out" / "fe_assembly.json"))
     args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore", module="pyamg")
 
     ps = load_parameter_set()
     L = 500.0
@@ -51,18 +58,25 @@ def main(argv=None):
     grip = bc.rigid_section(mesh.nodes_where(2, L))
     t0 = time.perf_counter()
     prob = Problem(mesh, bc, matrix=spec_matrix(ps.matrix), fibre_params=[ps.fibres["fast"]],
-                   lm0=isometric_equilibrium(ps.fibres["fast"].packed())[0])
+                   linear_solver=args.step_solver)
     t_setup = time.perf_counter() - t0
+    # equilibrium state: passive 2 % stretch (one Newton solve), then an activation
+    # step's first iteration (a = 1, dt = 1 ms) from the isometric CE state
     prob.set_displacement(grip, 0.02 * L)
+    t = time.perf_counter()
+    rec = prob.step(dt=1.0, activation=0.0).record
+    t_step = time.perf_counter() - t
+    print(f"passive 2 % step: {rec.iterations} Newton iterations, {t_step:.2f} s"
+          f" (assembly {rec.t_assembly:.2f} s, {args.step_solver} {rec.t_solve:.2f} s)")
+    prob.set_ce_state(isometric_equilibrium(ps.fibres["fast"].packed())[0])
+    U = prob.U.copy()
     rng = np.random.default_rng(0)
-    u = np.zeros((mesh.n_nodes, 3))
-    u[:, 2] = 0.02 * mesh.nodes[:, 2]
-    u += rng.uniform(-0.05, 0.05, u.shape)
-    U = np.zeros(bc.n_eq)
-    U[bc.nd2eq] = u.ravel()
     act = np.ones(mesh.n_elements)
     prob.assemble(U, 1e-3, act)                     # compile / warm up
     times = []
+    t_resid = time.perf_counter()
+    prob.assemble(U, 1e-3, act, want_K=False)
+    t_resid = time.perf_counter() - t_resid
     for _ in range(args.repeat):
         t = time.perf_counter()
         f_eq, data, ok = prob.assemble(U, 1e-3, act)
@@ -82,22 +96,24 @@ def main(argv=None):
     t = time.perf_counter()
     scatter_matrix(Ke, prob.pattern.elem_map, 0, m, d)
     t_scatter = time.perf_counter() - t
-    t_resid = time.perf_counter()
-    prob.assemble(U, 1e-3, act, want_K=False)
-    t_resid = time.perf_counter() - t_resid
     print(f"block {args.nx}x{args.ny}x{args.nz}: {mesh.n_nodes} nodes, {m} hexes, {bc.n_eq} equations,"
           f" nnz {prob.pattern.nnz}; setup (pattern + maps) {t_setup:.2f} s")
     print(f"assembly (K + f) per Newton iteration: median {np.median(times):.3f} s, min {min(times):.3f} s"
           f" (element kernel {t_kernel:.3f} s + serial scatter {t_scatter:.3f} s); residual only {t_resid:.3f} s")
 
-    # linear-solver comparison on the free-free block
+    # linear-solver comparison on the free-free tangent of the passive equilibrium (SPD)
     free, presc, ff, fp, B = prob._free_partition()
     import scipy.sparse as sp
+    f_eq, data, ok = prob.assemble(prob.U, 1.0, np.zeros(m))
     K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
-    b = -(f_eq[free] - bc.f_ext[free]) + rng.standard_normal(free.size)
-    print(f"free-free matrix: {K.shape[0]} dofs, nnz {K.nnz}")
+    b = rng.standard_normal(free.size) * np.sqrt(np.abs(K.diagonal()))
+    print(f"passive-equilibrium free-free tangent: {K.shape[0]} dofs, nnz {K.nnz}")
     results = {}
     for name in args.solvers.split(","):
+        if name == "superlu" and K.shape[0] > args.superlu_max_dofs:
+            print(f"  superlu  skipped: {K.shape[0]} dofs > --superlu-max-dofs {args.superlu_max_dofs:.0f}")
+            results[name] = dict(available=True, skipped=True)
+            continue
         try:
             solver = make_linear_solver(name)
         except LinearSolverError as e:
@@ -105,7 +121,13 @@ def main(argv=None):
             results[name] = dict(available=False, error=str(e))
             continue
         t = time.perf_counter()
-        x = solver.solve(K, b, args.tol, B)
+        try:
+            x = solver.solve(K, b, args.tol, B)
+        except LinearSolverError as e:
+            dt = time.perf_counter() - t
+            print(f"  {name:8s} {dt:7.2f} s   FAILED: {e}")
+            results[name] = dict(available=True, t_s=dt, error=str(e))
+            continue
         dt = time.perf_counter() - t
         rel = float(np.linalg.norm(K @ x - b) / np.linalg.norm(b))
         extra = f", {solver.last_iterations} CG iterations" if name == "amg" else ""
@@ -113,7 +135,7 @@ def main(argv=None):
         results[name] = dict(available=True, t_s=dt, rel_residual=rel,
                              iterations=getattr(solver, "last_iterations", None))
     out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=int(free.size),
-               nnz=prob.pattern.nnz, t_setup_s=t_setup, t_assembly_s=times, t_assembly_median_s=float(np.median(times)),
+               nnz=prob.pattern.nnz, t_setup_s=t_setup, t_passive_step_s=t_step, passive_step_iterations=rec.iterations, t_assembly_s=times, t_assembly_median_s=float(np.median(times)),
                t_element_kernel_s=t_kernel, t_scatter_s=t_scatter, t_residual_only_s=t_resid,
                linear_solvers=results, numba_threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import warnings
 import os
 import sys
 import time
@@ -70,8 +71,11 @@ def main(argv=None):
     ap.add_argument("--material", choices=["spec", "mooney-rivlin", "neo-hookean"], default="spec")
     ap.add_argument("--solver", default="auto", help="superlu | amg | pardiso | auto")
     ap.add_argument("--rtol", type=float, default=1e-8)
+    ap.add_argument("--only-steps", type=int, default=None,
+                    help="stop after this many of the --steps load steps (quick checks of big meshes)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "out" / "passive_block.json"))
     args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore", module="pyamg")
 
     t0 = time.perf_counter()
     mesh, prob, top, grip = build(args)
@@ -82,7 +86,8 @@ def main(argv=None):
           f" solver {args.solver}")
     steps = []
     tot = dict(assembly=0.0, solve=0.0, wall=0.0)
-    for k in range(1, args.steps + 1):
+    n_run = args.steps if args.only_steps is None else min(args.only_steps, args.steps)
+    for k in range(1, n_run + 1):
         d = args.lz * (args.stretch - 1.0) * k / args.steps
         if grip is not None:
             prob.set_displacement(grip, d)

@@ -115,6 +115,7 @@ class DofMap:
         reps, nd2eq = np.unique(owner, return_inverse=True)
         self.nd2eq = nd2eq.astype(np.int64)
         self.n_eq = int(reps.size)
+        self.eq_rep_dof = reps.astype(np.int64)        # a node dof of every equation (increasing)
         self.is_prescribed = np.zeros(self.n_eq, bool)
         self.value = np.zeros(self.n_eq)
         self.f_ext = np.zeros(self.n_eq)

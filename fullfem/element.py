@@ -23,7 +23,7 @@ from numba import njit, prange
 
 from surrogate.hill import ce_update
 
-from .material import fibre_stretch, gauss_energy_derivs, vol_energy_derivs
+from .material import fibre_stretch, fibre_stretch_full, gauss_energy_derivs, vol_energy_derivs
 
 # columns of the per-Gauss-point output array gp_out (m, 8, N_GP_OUT)
 GP_J, GP_LF, GP_PFIB = 0, 1, 2
@@ -60,7 +60,8 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     xe, ue : (8,3) reference coordinates and displacements, um
     dn_ref : (8 gp, 8 nodes, 3) shape gradients at the Gauss points
     law, mp : matrix law id and its parameter vector
-    fp, has_fib : packed fibre parameters (9) and whether the element has a fibre
+    fp, has_fib : packed fibre parameters (9) and the fibre mode: 0 no fibre, 1 isochoric
+        stretch sqrt(n0.C~n0) (SPEC), 2 full stretch sqrt(n0.C n0)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
 
@@ -151,7 +152,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         pf = 0.0
         lf = 1.0
         if has_fib:
-            lf = fibre_stretch(detF, I4, sg, sh)
+            lf = fibre_stretch(detF, I4, sg, sh) if has_fib == 1 else fibre_stretch_full(I4, sg, sh)
             lmn, pf, dpf, it = ce_update(lf, lm_old[q], dt, act, fp)
             if it < 0:
                 status = 2
@@ -236,11 +237,12 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
 
 @njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
-                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta):
+                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1):
     """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e].
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
-    fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8).
+    fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
+    fib_mode 1: isochoric fibre stretch (SPEC), 2: full stretch.
     """
     for e in prange(e0, e1):
         xe = np.empty((8, 3))
@@ -253,7 +255,8 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
         f = fib_of[e]
         fpe = fib_par[max(f, 0)]
         mi = mat_of[e]
-        st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, f >= 0, n0[e], act[e],
+        st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, fib_mode if f >= 0 else 0,
+                             n0[e], act[e],
                              lm_old[e], dt, want_K, fe[e], Ke[e - e0] if want_K else Ke[0],
                              lm_new[e], gp_out[e])
         status[e] = st

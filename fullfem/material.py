@@ -27,7 +27,9 @@ with I1~ = J^(-2/3) I1, I2~ = J^(-4/3) I2.
 
 Fibre term
 ----------
-lambda_f = sqrt(n0 . C~ n0) = J^(-1/3) sqrt(I4) (isochoric, SPEC section 3), with
+lambda_f = sqrt(n0 . C~ n0) = J^(-1/3) sqrt(I4) (isochoric, SPEC section 3; the
+default) or, as an option (``fibre_stretch="full"``, like FEBio's coupled fibre
+materials), lambda_f = sqrt(I4) = |F n0|, with
 P_fib, dP_fib/dlambda_f from :func:`surrogate.hill.ce_update`. The fibre
 contributes as a pseudo-energy psi(lambda_f) with psi' = P_fib and
 psi'' = dP_fib/dlambda_f (the algorithmic tangent of the CE update), so the first
@@ -188,6 +190,20 @@ def fibre_stretch(J, I4, sg, sh):
     sh[3, 3] = -lf / (4.0 * I4 * I4)
     sh[2, 3] = sh[3, 2] = -lf / (6.0 * J * I4)
     return lf
+
+
+@njit(cache=True)
+def fibre_stretch_full(I4, sg, sh):
+    """lambda_f = sqrt(I4) = |F n0| (not isochoric) with its gradient and Hessian."""
+    lf = math.sqrt(I4)
+    sg[:] = 0.0
+    sh[:, :] = 0.0
+    sg[3] = 0.5 / lf
+    sh[3, 3] = -0.25 / (lf * I4)
+    return lf
+
+
+FIBRE_STRETCH = {"isochoric": 1, "full": 2}
 
 
 @njit(cache=True)

@@ -37,9 +37,9 @@ import numpy as np
 from .assembly import SparsityPattern, scatter_matrix, scatter_vector
 from .dofs import DofMap, RigidSection
 from .element import N_GP_OUT, element_loop
-from .material import Material, neo_hookean, spec_matrix  # noqa: F401  (re-exported for examples)
+from .material import FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
 from .mesh import DN_GAUSS, Mesh
-from .solver import ConvergenceError, NewtonRecord, make_linear_solver, newton, rigid_body_modes
+from .solver import ConvergenceError, NearNull, NewtonRecord, make_linear_solver, newton, rigid_body_modes
 
 
 class ProblemError(ValueError):
@@ -77,17 +77,25 @@ class Problem:
     fibre_params : None (no fibres), or a list of :class:`surrogate.params.FibreParams`
         or an (n_types, 9) packed array (:func:`surrogate.params.pack`)
     fibre_of : (m,) fibre type index per element, -1 for no fibre; default the
-        mesh's ``fibre_type`` cell data if present, else 0 everywhere
+        mesh's ``fibre_type`` cell data if present, else 0 everywhere. For
+        parameters per element pass an (m, 9) array and ``fibre_of=np.arange(m)``.
     n0 : (3,) or (m, 3) reference fibre direction (normalised here), default e_z
     lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
     linear_solver : 'superlu' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solver`)
     chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
+    fibre_stretch : 'isochoric' (SPEC section 3, sqrt(n0.C~n0), default) or 'full'
+        (sqrt(n0.C n0), like FEBio's coupled fibres)
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
-                 fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096):
+                 fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096,
+                 fibre_stretch="isochoric"):
         self.mesh = mesh
         m = mesh.n_elements
+        if fibre_stretch not in FIBRE_STRETCH:
+            raise ProblemError(f"fibre_stretch = {fibre_stretch!r}: choose one of {sorted(FIBRE_STRETCH)}")
+        self.fibre_stretch = fibre_stretch
+        self._fib_mode = FIBRE_STRETCH[fibre_stretch]
         if dofmap.n_nodes != mesh.n_nodes:
             raise ProblemError(f"dof map is for {dofmap.n_nodes} nodes, mesh has {mesh.n_nodes}")
         dofmap.finalize()
@@ -207,7 +215,8 @@ class Problem:
             e1 = min(e0 + step, m)
             element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
                          self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
-                         self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial)
+                         self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial,
+                         self._fib_mode)
             if want_K:
                 scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
@@ -224,7 +233,10 @@ class Problem:
             fp = self.pattern.submatrix_map(free, pres)
             B = np.zeros((self.dofs.n_eq, 6))
             B[self.dofs.nd2eq] = self._rbm
-            self._partition = (key, free, pres, ff, fp, np.ascontiguousarray(B[free]))
+            rep = self.dofs.eq_rep_dof[free]
+            nodes, rank = np.unique(rep // 3, return_inverse=True)
+            nn = NearNull(np.ascontiguousarray(B[free]), 3 * rank + rep % 3, 3 * nodes.size)
+            self._partition = (key, free, pres, ff, fp, nn)
         return self._partition[1:]
 
     # -- load step -------------------------------------------------------------------

@@ -74,10 +74,12 @@ class Specimen:
     group_of : per-element group (e.g. mesh ``fibre_id``) for per-group stresses
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : see :mod:`fullfem.solver`
+    fibre_stretch : 'isochoric' (SPEC, default) or 'full' (see :mod:`fullfem.material`)
     """
 
     def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,
-                 group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen"):
+                 group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen",
+                 fibre_stretch: str = "isochoric"):
         if isinstance(fibre_params, FibreParams):
             fibre_params = [fibre_params]
         self.fibre_params = list(fibre_params)
@@ -95,7 +97,8 @@ class Specimen:
         if fibre_of is None:
             fibre_of = mesh.cell_data.get("fibre_type", 0)
         self.problem = Problem(mesh, bc, matrix=matrix, fibre_params=self.fibre_params,
-                               fibre_of=fibre_of, linear_solver=linear_solver)
+                               fibre_of=fibre_of, linear_solver=linear_solver,
+                               fibre_stretch=fibre_stretch)
         vol = mesh.element_volumes()
         self.area_um2 = float(vol.sum() / self.L0_um)
         g = mesh.cell_data.get("fibre_id") if group_of is None else group_of
@@ -341,10 +344,11 @@ class Specimen:
 
 
 def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",
-                   matrix=None, linear_solver: str = "auto", **mesh_kw) -> Specimen:
+                   matrix=None, linear_solver: str = "auto", fibre_stretch: str = "isochoric",
+                   **mesh_kw) -> Specimen:
     """A single straight fibre (O-grid cylinder, L0 = 500 um) as a :class:`Specimen`."""
     from .meshgen import CYLINDER_PRESETS, cylinder_mesh
     kw = {**CYLINDER_PRESETS[preset], **mesh_kw}
     cm = cylinder_mesh(diameter_um, **kw)
     return Specimen(cm.to_mesh(), [fibre], fibre_of=0, matrix=matrix, linear_solver=linear_solver,
-                    name=f"{fibre.name} fibre d={diameter_um:g}um {preset}")
+                    name=f"{fibre.name} fibre d={diameter_um:g}um {preset}", fibre_stretch=fibre_stretch)

@@ -7,8 +7,8 @@ Linear solvers (``make_linear_solver(name)``):
   near-null space, as a preconditioner of CG; the CG tolerance follows the
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
 - ``pardiso``: pypardiso (MKL PARDISO) if importable, else :class:`LinearSolverError`.
-- ``auto``: superlu below ``AUTO_AMG_MIN_EQ`` free equations, amg above
-  (measured with ``benchmarks/fe_assembly.py``).
+- ``auto`` (default): superlu below ``AUTO_AMG_MIN_EQ`` free equations, above
+  it pardiso if importable, else amg (see :class:`AutoSolver` for the figures).
 
 Examples
 --------
@@ -21,13 +21,14 @@ True
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-AUTO_AMG_MIN_EQ = 30000
+AUTO_AMG_MIN_EQ = 12000
 
 
 class ConvergenceError(RuntimeError):
@@ -52,27 +53,107 @@ class SuperLUSolver:
         return lu.solve(b)
 
 
+@dataclass
+class NearNull:
+    """Near-null space of the free-free system for AMG, with its node blocking.
+
+    B : (nf, 6) rigid-body modes on the free equations
+    slot : (nf,) increasing position of each free equation in a padded space of
+        ``n_pad = 3 * n_block_nodes`` dofs, so that every node is a 3x3 block
+        (missing components are padded with decoupled unit equations)
+    """
+
+    B: np.ndarray
+    slot: np.ndarray | None = None
+    n_pad: int = 0
+
+
 class AMGSolver:
-    """pyamg smoothed aggregation (rigid-body near-null space) preconditioned CG."""
+    """pyamg smoothed aggregation (rigid-body near-null space) preconditioned CG.
+
+    The free-free system is padded to 3x3 node blocks (:class:`NearNull`) and
+    given to pyamg as BSR, so aggregates hold whole nodes.
+
+    Tangents away from equilibrium (e.g. right after the Dirichlet predictor) can
+    have a few small negative eigenvalues; when CG fails the same hierarchy then
+    preconditions restarted GMRES. ``last_iterations`` and ``last_method`` tell
+    what was used.
+    """
 
     name = "amg"
 
-    def __init__(self, max_iter: int = 500):
+    def __init__(self, max_iter: int = 300):
         import pyamg  # noqa: F401  (fail early if missing)
         self.max_iter = max_iter
         self.last_iterations = 0
+        self.last_method = ""
+        self._pad_key = None
+
+    def _pad(self, K, nn: NearNull):
+        """Padded BSR matrix and rigid-body modes; the index maps are cached per pattern."""
+        slot, npad = nn.slot, nn.n_pad
+        key = (id(slot), K.nnz, K.shape[0])
+        if self._pad_key != key:
+            nf, nnz = K.shape[0], K.nnz
+            counts = np.diff(K.indptr)
+            rowcnt = np.ones(npad, np.int64)
+            rowcnt[slot] = counts
+            indptr = np.concatenate([[0], np.cumsum(rowcnt)])
+            indices = np.empty(indptr[-1], np.int64)
+            src = np.empty(indptr[-1], np.int64)
+            rows = np.repeat(np.arange(nf), counts)
+            pos = indptr[slot][rows] + (np.arange(nnz) - K.indptr[rows])
+            indices[pos] = slot[K.indices]
+            src[pos] = np.arange(nnz)
+            padr = np.setdiff1d(np.arange(npad), slot)
+            indices[indptr[padr]] = padr
+            src[indptr[padr]] = nnz
+            Bp = np.zeros((npad, nn.B.shape[1]))
+            Bp[slot] = nn.B
+            self._pad_maps = (indptr, indices, src, Bp)
+            self._pad_key = key
+        indptr, indices, src, Bp = self._pad_maps
+        d = np.append(K.data, float(np.abs(K.diagonal()).mean()))[src]
+        Kp = sp.csr_matrix((d, indices, indptr), shape=(npad, npad)).tobsr(blocksize=(3, 3))
+        return Kp, Bp
 
     def solve(self, K, b, tol, near_null=None):
         import pyamg
-        ml = pyamg.smoothed_aggregation_solver(K, B=near_null, symmetry="symmetric",
+        nn = near_null if isinstance(near_null, NearNull) else NearNull(near_null)
+        bn = float(np.linalg.norm(b))
+        if bn == 0.0:
+            return np.zeros_like(b)
+        if nn.slot is not None:
+            Kp, Bp = self._pad(K, nn)
+            bp = np.zeros(nn.n_pad)
+            bp[nn.slot] = b
+            xp = self._solve(Kp, bp, Bp, tol)
+            return xp[nn.slot]
+        return self._solve(K, b, nn.B, tol)
+
+    def _solve(self, K, b, B, tol):
+        import pyamg
+        ml = pyamg.smoothed_aggregation_solver(K, B=B, symmetry="symmetric",
                                                strength=("symmetric", {"theta": 0.0}),
                                                smooth="jacobi", max_coarse=500)
+        bn = float(np.linalg.norm(b))
         res = []
-        x = ml.solve(b, tol=tol, accel="cg", maxiter=self.max_iter, residuals=res)
-        self.last_iterations = len(res) - 1
-        if res[-1] > tol * max(res[0], 1e-300) * 10.0:
-            raise LinearSolverError(f"amg+cg did not reach rel. tol {tol:.1e} in {self.max_iter}"
-                                    f" iterations (rel. residual {res[-1] / res[0]:.2e})")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")           # pyamg warns when CG detects indefiniteness
+            x = ml.solve(b, tol=tol, accel="cg", maxiter=self.max_iter, residuals=res)
+        self.last_method, self.last_iterations = "cg", len(res) - 1
+        rel = float(np.linalg.norm(b - K @ x)) / bn
+        if rel <= 2.0 * tol:
+            return x
+        res = []                   # CG broke down (indefinite) or stalled: flexible GMRES (right preconditioned)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            x = ml.solve(b, x0=x, tol=tol, accel="fgmres", maxiter=self.max_iter, residuals=res)
+        self.last_method, self.last_iterations = "cg+gmres", self.last_iterations + len(res) - 1
+        rel = float(np.linalg.norm(b - K @ x)) / bn
+        if rel > 2.0 * tol:
+            raise LinearSolverError(f"amg: neither cg nor gmres reached rel. tol {tol:.1e}"
+                                    f" (rel. residual {rel:.2e})")
         return x
 
 
@@ -93,21 +174,33 @@ class PardisoSolver:
         return self._pp.spsolve(sp.csr_matrix(K), b)
 
 
+
 class AutoSolver:
-    """superlu for small systems, amg for large ones."""
+    """superlu below ``AUTO_AMG_MIN_EQ`` free equations; above, pardiso if importable, else amg.
+
+    Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py), one solve
+    of a passive tangent: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
+    21k dofs (10x10x60) superlu 106 s, amg 7.9 s; 67k dofs (20x20x52) superlu > 17 min
+    and > 5 GB (stopped), amg 35 s. Near incompressibility slows SA-AMG (150-300 CG
+    iterations) and active tangents can be indefinite (CG then falls back to FGMRES);
+    superlu is exact and robust, so it is kept for the small systems.
+    """
 
     name = "auto"
 
     def __init__(self):
         self._lu = SuperLUSolver()
-        self._amg = None
+        self._big = None
 
     def solve(self, K, b, tol, near_null=None):
         if K.shape[0] < AUTO_AMG_MIN_EQ:
             return self._lu.solve(K, b, tol)
-        if self._amg is None:
-            self._amg = AMGSolver()
-        return self._amg.solve(K, b, tol, near_null)
+        if self._big is None:
+            try:
+                self._big = PardisoSolver()
+            except LinearSolverError:
+                self._big = AMGSolver()
+        return self._big.solve(K, b, tol, near_null)
 
 
 LINEAR_SOLVERS = {"superlu": SuperLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}
@@ -151,7 +244,8 @@ def linear_tolerance(res: float, ref: float, rtol: float) -> float:
 class NewtonRecord:
     """Iteration record of one Newton solve (residual norms in nN, increments in um)."""
 
-    residuals: list = field(default_factory=list)       # ||R_free|| per iterate
+    # ||R_free|| per iterate; with a Dirichlet predictor residuals[0] = ||R_0 + K_fp dU_p||
+    residuals: list = field(default_factory=list)
     increments: list = field(default_factory=list)      # ||du|| per iteration
     steps: list = field(default_factory=list)           # accepted line-search factors
     reference: float = 0.0
@@ -231,7 +325,8 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
         ts = time.perf_counter()
         b = -R if not jump else -(R + rhs_extra)
         bnorm = float(np.linalg.norm(b))
-        tol = linear_tolerance(bnorm, rec.reference, rtol)
+        # the Dirichlet predictor is solved accurately: it sets up the whole step
+        tol = 1e-6 if jump else linear_tolerance(bnorm, rec.reference, rtol)
         try:
             du = linear_solver.solve(K, b, tol, near_null)
         except (LinearSolverError, RuntimeError) as exc:

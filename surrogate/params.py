@@ -158,8 +158,8 @@ class MatrixParams:
 
     @property
     def shear_modulus_kPa(self) -> float:
-        """Small-strain shear modulus mu = 4 alpha_m1 alpha_m2, kPa."""
-        return 4.0 * self.alpha_m1_kPa * self.alpha_m2
+        """Small-strain shear modulus mu = 2 alpha_m1 alpha_m2, kPa (W ~ a1 a2 (I1~ - 3))."""
+        return 2.0 * self.alpha_m1_kPa * self.alpha_m2
 
 
 @dataclass(frozen=True)

@@ -72,3 +72,40 @@ def test_rigid_motion_gives_no_force_and_committed_state_is_kept():
     assert np.abs(fe).max() < 1e-10
     np.testing.assert_allclose(gp[:, 0], 1.0, atol=1e-12)        # J
     np.testing.assert_allclose(gp[:, 1], 1.0, atol=1e-12)        # lambda_f
+
+
+@pytest.mark.parametrize("act, dt", [(0.0, 1.0), (1.0, 1e-4), (1.0, 1.0)])
+def test_full_fibre_stretch_tangent_matches_central_differences(act, dt):
+    """The optional non-isochoric fibre stretch |F n0| (fib_mode 2) has a consistent tangent."""
+    X, conn = one_element(3)
+    rng = np.random.default_rng(4)
+    u = rng.uniform(-0.4, 0.4, X.shape)
+    u[:, 2] += 0.04 * X[:, 2]
+    n0 = np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
+    lm = np.full((1, 8), isometric_equilibrium(FP)[0])
+    mat = spec_matrix()
+
+    def run2(u, want_K=True):
+        fe, Ke = np.zeros((1, 24)), np.zeros((1, 24, 24))
+        lmn, gp = np.zeros((1, 8)), np.zeros((1, 8, 3))
+        st, th = np.zeros(1, np.int64), np.zeros(1)
+        element_loop(X, conn, u, DN_GAUSS, 0, 1, np.zeros(1, np.int64), np.array([mat.law]), mat.params[None],
+                     np.array([0]), FP[None], n0[None], np.array([act]), lm, dt, want_K,
+                     fe, Ke, lmn, gp, st, th, 2)
+        assert st[0] == 0
+        return fe[0].copy(), Ke[0].copy(), gp[0].copy()
+
+    fe, Ke, gp = run2(u)
+    # lambda_f is |F n0| at every Gauss point: differs from the isochoric one where J != 1
+    fe_iso = run(X, conn, u, mat, True, act, dt, lm, n0)[3]
+    assert not np.allclose(gp[:, 1], fe_iso[:, 1])
+    h = 1e-6
+    Kfd = np.zeros((24, 24))
+    for j in range(24):
+        a, i = divmod(j, 3)
+        up, um = u.copy(), u.copy()
+        up[conn[0, a], i] += h
+        um[conn[0, a], i] -= h
+        Kfd[:, j] = (run2(up, False)[0] - run2(um, False)[0]) / (2 * h)
+    assert np.abs(Kfd - Ke).max() <= 1e-6 * np.abs(Ke).max()
+    assert np.abs(Ke - Ke.T).max() <= 1e-10 * np.abs(Ke).max()

@@ -108,7 +108,7 @@ def test_matrix_rules():
     for name in ("alpha_m1_kPa", "alpha_m2", "k_mv_kPa"):
         with pytest.raises(ParameterError, match=f"'{name}' = -1.0 violates rule {name} > 0"):
             MatrixParams(**{name: -1.0})
-    assert MatrixParams().shear_modulus_kPa == pytest.approx(4 * 0.821 * 1.79)
+    assert MatrixParams().shear_modulus_kPa == pytest.approx(2 * 0.821 * 1.79)
 
 
 def test_replace_rejects_unknown_names():

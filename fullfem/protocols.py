@@ -75,11 +75,15 @@ class Specimen:
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : see :mod:`fullfem.solver`
     fibre_stretch : 'isochoric' (SPEC, default) or 'full' (see :mod:`fullfem.material`)
+    grips : 'clamped' (default, as in the source: lateral motion fixed at both end
+        sections) or 'free' (lateral motion free at both ends, only the rigid-body
+        modes removed: a prismatic body then deforms homogeneously, which isolates the
+        end effects of the clamps)
     """
 
     def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,
                  group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen",
-                 fibre_stretch: str = "isochoric"):
+                 fibre_stretch: str = "isochoric", grips: str = "clamped"):
         if isinstance(fibre_params, FibreParams):
             fibre_params = [fibre_params]
         self.fibre_params = list(fibre_params)
@@ -92,8 +96,17 @@ class Specimen:
         bc = DofMap(mesh.n_nodes)
         self.face_z0 = mesh.nodes_where(2, 0.0)
         self.face_zL = mesh.nodes_where(2, self.L0_um)
-        bc.fix(self.face_z0)
-        self.grip = bc.rigid_section(self.face_zL, axis=2, fix_lateral=True)
+        if grips == "clamped":
+            bc.fix(self.face_z0)
+        elif grips == "free":
+            bc.fix(self.face_z0, comps=(2,))
+            centre, on_x = _axis_nodes(mesh.nodes[self.face_z0])
+            bc.fix(self.face_z0[[centre]], comps=(0, 1))
+            bc.fix(self.face_z0[[on_x]], comps=(1,))
+        else:
+            raise ValueError(f"specimen '{name}': grips = {grips!r}: choose 'clamped' or 'free'")
+        self.grips = grips
+        self.grip = bc.rigid_section(self.face_zL, axis=2, fix_lateral=(grips == "clamped"))
         if fibre_of is None:
             fibre_of = mesh.cell_data.get("fibre_type", 0)
         self.problem = Problem(mesh, bc, matrix=matrix, fibre_params=self.fibre_params,
@@ -343,12 +356,26 @@ class Specimen:
         return df
 
 
+def _axis_nodes(xyz):
+    """Indices of the face node at the centroid and of one on the line y = y_centroid."""
+    c = xyz[:, :2].mean(axis=0)
+    d = np.linalg.norm(xyz[:, :2] - c, axis=1)
+    tol = 1e-9 * max(1.0, float(d.max()))
+    centre = int(np.argmin(d))
+    on_line = np.flatnonzero(np.abs(xyz[:, 1] - c[1]) <= tol)
+    if d[centre] > tol or on_line.size < 2:
+        raise ValueError("grips='free' needs end-face nodes at the centroid and on the line"
+                         " through it parallel to x (symmetric meshes have them)")
+    return centre, int(on_line[np.argmax(np.abs(xyz[on_line, 0] - c[0]))])
+
+
 def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",
                    matrix=None, linear_solver: str = "auto", fibre_stretch: str = "isochoric",
-                   **mesh_kw) -> Specimen:
+                   grips: str = "clamped", **mesh_kw) -> Specimen:
     """A single straight fibre (O-grid cylinder, L0 = 500 um) as a :class:`Specimen`."""
     from .meshgen import CYLINDER_PRESETS, cylinder_mesh
     kw = {**CYLINDER_PRESETS[preset], **mesh_kw}
     cm = cylinder_mesh(diameter_um, **kw)
     return Specimen(cm.to_mesh(), [fibre], fibre_of=0, matrix=matrix, linear_solver=linear_solver,
-                    name=f"{fibre.name} fibre d={diameter_um:g}um {preset}", fibre_stretch=fibre_stretch)
+                    name=f"{fibre.name} fibre d={diameter_um:g}um {preset}", fibre_stretch=fibre_stretch,
+                    grips=grips)

@@ -30,7 +30,8 @@ import pandas as pd
 from scipy.optimize import brentq
 
 from . import hill, timestep
-from .params import FibreParams, ParameterError, pack
+from .matrix1d import packed_matrix
+from .params import FibreParams, MatrixParams, ParameterError, pack
 
 
 class ProtocolError(RuntimeError):
@@ -47,11 +48,14 @@ class HillBundle:
     names : unit names (default: the parameter names, numbered if repeated)
     L0_um : reference length, um (for ``length_um`` columns)
     area_um2 : cross-sectional area, um^2; if given, DataFrames get ``force_nN``
+    matrix : optional :class:`MatrixParams`: the matrix's uniaxial stress in parallel
+        (:mod:`surrogate.matrix1d`), the exact 1D counterpart of a homogeneously deforming
+        3D fibre; used by the time-domain protocols (the steady relations leave it out)
     """
 
     def __init__(self, units: Sequence[FibreParams], area_fractions: Sequence[float],
                  names: Sequence[str] | None = None, L0_um: float = 500.0,
-                 area_um2: float | None = None):
+                 area_um2: float | None = None, matrix: MatrixParams | None = None):
         units = list(units)
         phi = np.asarray(area_fractions, dtype=float).ravel()
         if not units:
@@ -78,6 +82,8 @@ class HillBundle:
         self.P = pack(units)
         self.L0_um = float(L0_um)
         self.area_um2 = area_um2
+        self.matrix = matrix
+        self._mat = packed_matrix(matrix)
 
     @classmethod
     def from_types(cls, params, fractions: Mapping[str, float], **kw) -> "HillBundle":
@@ -187,7 +193,7 @@ class HillBundle:
         lf, s, us, lm, failed = timestep.run(t, np.ascontiguousarray(mode, np.int64),
                                              np.ascontiguousarray(target, float),
                                              np.ascontiguousarray(act, float), float(lf0),
-                                             np.ascontiguousarray(lm0, float), self.P, self.phi)
+                                             np.ascontiguousarray(lm0, float), self.P, self.phi, self._mat)
         if failed >= 0:
             raise ProtocolError(f"{what}: step {failed} (t = {t[failed]:.6g} s) did not converge;"
                                 f" last converged state at t = {t[failed - 1]:.6g} s")

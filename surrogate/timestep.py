@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from .hill import ce_update
+from .matrix1d import matrix_uniaxial
 from .params import K, RMAX
 
 MODE_LENGTH = 0   # target is the fibre stretch lf
@@ -19,13 +20,13 @@ MODE_STRESS = 1   # target is the bundle nominal stress, kPa
 
 
 @njit(cache=True)
-def bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress):
+def bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress, mat=np.zeros(3)):
     """Stress (kPa) and d stress / d lf of the bundle at stretch lf; fills lm_new, unit_stress.
 
+    ``mat`` (see :func:`surrogate.matrix1d.packed_matrix`) adds the matrix in parallel.
     Returns (stress, dstress, ok) with ok False if a unit's CE update failed.
     """
-    s = 0.0
-    ds = 0.0
+    s, ds = matrix_uniaxial(lf, mat)
     ok = True
     for j in range(P.shape[0]):
         lm, sj, dsj, it = ce_update(lf, lm_old[j], dt, a, P[j])
@@ -39,32 +40,34 @@ def bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress):
 
 
 @njit(cache=True)
-def solve_stretch_for_stress(target, lf_guess, lm_old, dt, a, P, phi, lm_new, unit_stress):
+def solve_stretch_for_stress(target, lf_guess, lm_old, dt, a, P, phi, lm_new, unit_stress,
+                             mat=np.zeros(3)):
     """Fibre stretch at which the bundle stress equals ``target`` (kPa > 0).
 
     The bundle stress is non-decreasing in lf; it is 0 below the stretch where every
     SE is slack. Returns (lf, iterations) with iterations = -1 on failure.
     """
     n = P.shape[0]
-    # Lower bracket: every SE slack even with the CE at its maximal shortening rate.
+    # Lower bracket: every SE slack even with the CE at its maximal shortening rate (the
+    # matrix, if any, is then in compression).
     lo = lf_guess
     for j in range(n):
         k = P[j, K]
         lo = min(lo, (lm_old[j] + P[j, RMAX] * dt + k) / (1.0 + k))
     hi = lf_guess
-    s, ds, ok = bundle_update(hi, lm_old, dt, a, P, phi, lm_new, unit_stress)
+    s, ds, ok = bundle_update(hi, lm_old, dt, a, P, phi, lm_new, unit_stress, mat)
     step = 1e-3
     while s < target:
         lo = max(lo, hi)
         hi += step
         step *= 2.0
-        s, ds, ok = bundle_update(hi, lm_old, dt, a, P, phi, lm_new, unit_stress)
+        s, ds, ok = bundle_update(hi, lm_old, dt, a, P, phi, lm_new, unit_stress, mat)
         if step > 1e3:
             return hi, -1
     tol = 1e-12 * max(target, 1.0)
     lf = hi
     for it in range(1, 200):
-        s, ds, ok = bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress)
+        s, ds, ok = bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress, mat)
         res = s - target
         if abs(res) <= tol and ok:
             return lf, it
@@ -82,7 +85,7 @@ def solve_stretch_for_stress(target, lf_guess, lm_old, dt, a, P, phi, lm_new, un
 
 
 @njit(cache=True)
-def run(t, mode, target, act, lf0, lm0, P, phi):
+def run(t, mode, target, act, lf0, lm0, P, phi, mat=np.zeros(3)):
     """Integrate a bundle over the time grid ``t`` (s).
 
     Parameters
@@ -93,6 +96,7 @@ def run(t, mode, target, act, lf0, lm0, P, phi):
     act : (nt,) activation at t[i]
     lf0, lm0 : initial fibre stretch and CE stretches (n,)
     P, phi : packed unit parameters (n, 9) and area fractions (n,)
+    mat : matrix in parallel (:func:`surrogate.matrix1d.packed_matrix`), default none
 
     Returns
     -------
@@ -107,21 +111,21 @@ def run(t, mode, target, act, lf0, lm0, P, phi):
     lf[0] = lf0
     lm[0] = lm0
     # State at t[0]: stresses of the given configuration with the CE held (dt -> 0 limit).
-    s0, _, _ = bundle_update(lf0, lm0, 1e-12, act[0], P, phi, lm[0].copy(), us[0])
+    s0, _, _ = bundle_update(lf0, lm0, 1e-12, act[0], P, phi, lm[0].copy(), us[0], mat)
     stress[0] = s0
     for i in range(1, nt):
         dt = t[i] - t[i - 1]
         if mode[i] == MODE_LENGTH:
-            s, _, ok = bundle_update(target[i], lm[i - 1], dt, act[i], P, phi, lm[i], us[i])
+            s, _, ok = bundle_update(target[i], lm[i - 1], dt, act[i], P, phi, lm[i], us[i], mat)
             lf[i] = target[i]
             stress[i] = s
             if not ok:
                 return lf, stress, us, lm, i
         else:
             x, it = solve_stretch_for_stress(target[i], lf[i - 1], lm[i - 1], dt, act[i], P, phi,
-                                             lm[i], us[i])
+                                             lm[i], us[i], mat)
             lf[i] = x
-            s = 0.0
+            s = matrix_uniaxial(x, mat)[0]
             for j in range(n):
                 s += phi[j] * us[i, j]
             stress[i] = s

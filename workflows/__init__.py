@@ -1,1 +1,9 @@
-"""workflows package."""
+"""workflows: the commands users run (SPEC sections 4-5 end to end).
+
+- :mod:`workflows.pipeline` -- everything (``python -m workflows.pipeline``)
+- :mod:`workflows.single_fiber`, :mod:`workflows.bundle`, :mod:`workflows.crossval` -- the stages
+- :mod:`workflows.cli` -- the options, the console script ``workflows.cli:main``
+- :mod:`workflows.config` -- presets and the TOML configuration (strictly validated)
+- :mod:`workflows.runner` -- FE cases, case keys and files (resume), serial / dask execution
+- :mod:`workflows.stages`, :mod:`workflows.homogenise`, :mod:`workflows.figures` -- the science steps
+"""

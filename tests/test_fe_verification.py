@@ -1,0 +1,85 @@
+"""3D single fibre against exact 1D counterparts (issue 3, item 7).
+
+With lateral-free grips a prismatic fibre deforms homogeneously, and with the
+non-isochoric fibre stretch its exact 1D counterpart is the Hill law plus the matrix's
+uniaxial stress in parallel (surrogate.matrix1d). That isolates the FE implementation
+(element, fibre coupling, CE state, time integration): it must agree to solver
+precision. The source configuration (clamped grips, SPEC's isochoric stretch) differs
+from the 1D law by physics the 1D law lacks; those figures are tested as documented
+regression bounds and reported by benchmarks/fibre_verification.py.
+"""
+import numpy as np
+import pytest
+
+from fullfem.protocols import fibre_specimen
+from surrogate import load_parameter_set
+from surrogate.bundle import HillBundle
+from surrogate.hill import isometric_equilibrium
+
+PS = load_parameter_set()
+LOADS = [0.1, 0.3, 0.5, 0.7, 0.9]
+
+
+def velocity(df, t_a=0.02, t_b=0.05):
+    t, L = df.time_s.to_numpy(), df.length_L0.to_numpy()
+    w = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
+    return -np.polyfit(t[w], L[w], 1)[0]
+
+
+@pytest.fixture(scope="module", params=["fast", "slow"])
+def homogeneous(request):
+    f = PS[request.param]
+    sp = fibre_specimen(f, preset="coarse", grips="free", fibre_stretch="full")
+    return f, sp, HillBundle([f], [1.0], matrix=PS.matrix)
+
+
+def test_isometric_stress_equals_the_1d_law(homogeneous):
+    f, sp, one_d = homogeneous
+    P3 = sp.isometric_state()
+    assert P3 == pytest.approx(one_d.isometric_stress(), rel=1e-10)
+    assert P3 / f.P0_kPa == pytest.approx(0.998, abs=5e-4)                 # SPEC section 7
+    assert sp.problem.lm == pytest.approx(isometric_equilibrium(f.packed())[0], abs=1e-10)
+
+
+def test_load_clamp_velocity_equals_the_1d_model_at_every_load(homogeneous):
+    f, sp, one_d = homogeneous
+    for p in LOADS:
+        df = sp.load_clamp(p, duration_s=0.05)
+        d1 = one_d.load_clamp(p, duration_s=0.05, dt_s=1e-4)
+        assert velocity(df) == pytest.approx(velocity(d1), rel=1e-3), p
+        # same length history, and J stays within 1e-3 of 1 in the body
+        assert np.interp(0.03, df.time_s, df.length_L0) == pytest.approx(
+            np.interp(0.03, d1.time_s, d1.length_L0), rel=1e-5)
+        assert df.J_min.min() > 1 - 1e-3 and df.J_max.max() < 1 + 1e-3
+
+
+def test_slack_test_intercept_equals_the_se_extension(homogeneous):
+    f, sp, one_d = homogeneous
+    P_iso = sp.isometric_state()
+    dLs, rec = [0.09, 0.12, 0.15], []
+    for dL in dLs:
+        df = sp.slack_test(dL, hold_s=0.25, check_stability=False)
+        t, s = df.time_s.to_numpy(), df.stress_kPa.to_numpy()
+        i = np.flatnonzero(s < 0.01 * P_iso)[-1]
+        rec.append(np.interp(0.01 * P_iso, s[i:i + 2], t[i:i + 2]) - 1e-3)
+    slope, intercept = np.polyfit(rec, dLs, 1)
+    lm_iso = isometric_equilibrium(f.packed())[0]
+    se_ext = (1 - lm_iso) / (1 + f.k)                                       # SPEC section 7
+    assert intercept == pytest.approx(se_ext, abs=2e-3)
+    assert slope == pytest.approx(f.Vmax_L0_per_s, rel=0.03)
+
+
+def test_source_configuration_documented_deviations():
+    """Clamped grips and SPEC's isochoric fibre stretch (the defaults): the deviatoric
+    fibre stress dilates the matrix (J ~ 1 + P/(6 k_mv)) and the clamps restrain the
+    ends; measured: isometric -1.2 %, load-clamp velocity -0.7 ... -2 % (fast)."""
+    f = PS["fast"]
+    sp = fibre_specimen(f, preset="coarse")
+    one_d = HillBundle([f], [1.0])
+    P3 = sp.isometric_state()
+    assert P3 / one_d.isometric_stress() - 1 == pytest.approx(-0.0125, abs=0.003)
+    J = sp.problem.gauss_J()
+    assert 1.005 < J.min() and J.max() < 1.05
+    for p in (0.1, 0.5, 0.9):
+        err = velocity(sp.load_clamp(p, duration_s=0.05)) / velocity(one_d.load_clamp(p, 0.05, 1e-4)) - 1
+        assert -0.03 < err < 0.0, (p, err)

@@ -1,0 +1,160 @@
+"""The pipeline end to end on a tiny configuration (serial), rerun, and a 2-worker Dask run."""
+import json
+import math
+import shutil
+
+import pandas as pd
+import pytest
+
+from workflows_tiny import TINY, run_module, write_config
+
+TABLES = ["hill_params", "fv_points", "crossval", "slack", "slack_fit"]
+
+
+@pytest.fixture(scope="module")
+def serial_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("serial")
+    cfg = write_config(d)
+    out = d / "run"
+    r = run_module("workflows.pipeline", "--config", cfg, "--out", out, "--workers", "0", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    return cfg, out, r
+
+
+def test_pipeline_writes_every_output(serial_run):
+    from homogenize import read_table
+    cfg, out, r = serial_run
+    for t in TABLES:
+        assert (out / f"{t}.csv").is_file(), t
+    assert (out / "tables_schema.md").is_file() and (out / "tables_schema.json").is_file()
+    fv = read_table("fv_points", out)
+    levels = {"fibre_fast", "fibre_slow", "bundle"}
+    assert set(fv.level) == levels
+    assert set(fv.model) == {"fe", "hill_input", "multi_hill", "single_hill_eq"}
+    fe = fv[fv.model == "fe"]
+    assert len(fe) == 9 and (fe.velocity_L0_per_s > 0).all()
+    # faster shortening at lower load, fast fibres faster than slow ones
+    for lev, g in fe.groupby("level"):
+        assert g.sort_values("load_fraction").velocity_L0_per_s.is_monotonic_decreasing, lev
+    v = fe.set_index(["level", "load_fraction"]).velocity_L0_per_s
+    assert v["fibre_fast", 0.2] > v["bundle", 0.2] > v["fibre_slow", 0.2]
+    hp = read_table("hill_params", out)
+    bfe = hp[(hp.level == "bundle") & (hp.model == "fe")].iloc[0]
+    assert 100 < bfe.P0_kPa < 150 and bfe.P0_kPa_se > 0 and bfe.kc > 0 and bfe.Vmax_L0_per_s > 0
+    cv = read_table("crossval", out)
+    assert set(cv.model_a) == {"fe"} and set(cv.model_b) == {"hill_input", "multi_hill", "single_hill_eq"}
+    assert len(cv) == 3 * 3 * 3
+    fib = cv[(cv.level == "fibre_fast") & (cv.model_b == "multi_hill")]
+    assert fib.rel_error.abs().max() < 0.15          # the FE fibre follows its own Hill law
+    sl = read_table("slack", out)
+    assert set(sl.level) == {"fibre_fast", "fibre_slow"} and (sl.recovery_time_s > 0).all()
+    sf = read_table("slack_fit", out)
+    assert set(sf.model) == {"fe", "multi_hill"}
+    # figures, VTU of the middle-load clamps, cases
+    for f in ("load_clamp_traces", "force_velocity", "power_velocity", "slack_test"):
+        assert (out / "figures" / f"{f}.png").stat().st_size > 1000, f
+    vtu = sorted(p.name for p in (out / "vtu").iterdir())
+    assert len(vtu) == 3 and all("p0.5" in n for n in vtu)
+    assert all(list((out / "vtu" / n).glob("*.vtu")) and list((out / "vtu" / n).glob("*.pvd")) for n in vtu)
+    assert len(list((out / "cases").glob("*.json"))) == 3 + 3 + 2 + 3 + 2
+    assert "FE fits P0 kPa/Vmax L0/s/k_c" in r.stdout and str(out) in r.stdout
+    assert r.stdout.strip().count("\n") == 0          # one summary line
+
+
+def test_surrogate_files_load(serial_run):
+    from surrogate import load_parameter_set
+    from surrogate.export import load_bundle_model
+    from homogenize import read_table
+    _, out, _ = serial_run
+    ps = load_parameter_set(out / "surrogate_params.toml")
+    assert {"fast", "slow", "bundle_equivalent"} <= set(ps.fibres)
+    m = load_bundle_model(out / "surrogate_bundle.toml")
+    assert m.multi_hill.names == ("fast", "slow")
+    assert 0.4 < m.area_fractions["slow"] < 0.65
+    hp = read_table("hill_params", out)
+    bfe = hp[(hp.level == "bundle") & (hp.model == "fe")].iloc[0]
+    eq = m.single_hill
+    assert math.isclose(eq.isometric_stress(), bfe.P0_kPa, rel_tol=1e-9)
+    assert math.isclose(eq.units[0].Vmax_L0_per_s, bfe.Vmax_L0_per_s, rel_tol=1e-9)
+    assert math.isclose(eq.units[0].k_c, bfe.kc, rel_tol=1e-9)
+
+
+def test_manifest(serial_run):
+    cfg, out, _ = serial_run
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["preset"] == "quick"
+    assert set(m["inputs"]) >= {"params_file", "config_file", "section_image", "section_table"}
+    assert all(len(v["sha256"]) == 64 for v in m["inputs"].values())
+    assert m["versions"]["numpy"] and m["versions"]["dask"]
+    assert {"fe_sweep", "homogenise_surrogate_crossval", "pipeline_total"} <= set(m["stages_wall_s"])
+    assert m["fe_cases"]["computed"] == 13 and m["fe_cases"]["failed"] == {}
+    assert m["config"]["fibre_loads"] == [0.2, 0.5, 0.8]
+
+
+def _stage(capsys, stage, *args):
+    from workflows.cli import run_stage
+    rc = run_stage(stage, [str(a) for a in args])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    return cap.out
+
+
+def test_rerun_skips_finished_cases_and_reproduces_tables(serial_run, tmp_path, capsys):
+    from homogenize import compare_tables
+    cfg, out, _ = serial_run
+    ref = tmp_path / "ref"
+    shutil.copytree(out, ref, ignore=shutil.ignore_patterns("cases", "vtu", "figures"))
+    o = _stage(capsys, "pipeline", "--config", cfg, "--out", out, "--workers", "0", "--no-progress")
+    assert "0 run, 13 reused, 0 failed" in o
+    res = compare_tables(out, ref, tables=TABLES, rtol=0, atol=0)
+    assert res.ok, res.format_text()
+
+
+def test_stages_run_alone_and_match_the_pipeline(serial_run, tmp_path, capsys):
+    """single_fiber + bundle + crossval in a fresh folder = the pipeline's tables;
+    the cli's subcommands run the same stages."""
+    from homogenize import compare_tables
+    from workflows import cli, single_fiber
+    cfg, out, _ = serial_run
+    d = tmp_path / "stages"
+    shutil.copytree(out / "cases", d / "cases")          # reuse the FE results (keys match)
+    args = ["--config", str(cfg), "--out", str(d), "--workers", "0", "--no-progress"]
+    assert single_fiber.main(args) == 0
+    assert "0 run, 10 reused" in capsys.readouterr().out
+    assert cli.main(["bundle", *args]) == 0
+    assert "0 run, 3 reused" in capsys.readouterr().out
+    _stage(capsys, "crossval", "--config", cfg, "--out", d, "--no-progress")
+    res = compare_tables(d, out, tables=TABLES, rtol=0, atol=0)
+    assert res.ok, res.format_text()
+
+
+def test_crossval_alone_without_fe_cases_is_a_clear_error(tmp_path):
+    cfg = write_config(tmp_path)
+    r = run_module("workflows.crossval", "--config", cfg, "--out", tmp_path / "empty")
+    assert r.returncode == 2
+    assert "no finished FE cases" in r.stderr and r.stderr.strip().count("\n") == 0
+
+
+def test_no_fe_runs_the_surrogate_only(tmp_path):
+    from homogenize import read_table
+    cfg = write_config(tmp_path)
+    r = run_module("workflows.pipeline", "--config", cfg, "--out", tmp_path / "s", "--no-fe", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    fv = read_table("fv_points", tmp_path / "s")
+    assert "fe" not in set(fv.model)
+    assert set(read_table("crossval", tmp_path / "s").model_a) == {"multi_hill"}
+    assert "surrogate fits" in r.stdout
+
+
+def test_dask_cluster_gives_the_serial_tables(serial_run, tmp_path):
+    from homogenize import compare_tables
+    cfg, out, _ = serial_run
+    d = tmp_path / "dask"
+    r = run_module("workflows.pipeline", "--config", cfg, "--out", d, "--workers", "2", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    assert "13 run, 0 reused, 0 failed" in r.stdout
+    pids = {json.loads(p.read_text())["attrs"]["worker_pid"] for p in (d / "cases").glob("*.json")}
+    assert len(pids) >= 1
+    res = compare_tables(d, out, tables=TABLES, rtol=0, atol=0)
+    assert res.ok, res.format_text()
+    assert pd.read_csv(d / "fv_points.csv").shape == pd.read_csv(out / "fv_points.csv").shape

@@ -1,0 +1,308 @@
+"""Command line of the workflows: the whole pipeline and its stages.
+
+``fibre-pipeline [run|single-fiber|bundle|crossval] [options]`` (console script
+``workflows.cli:main``; without a subcommand it runs the whole pipeline), or the
+module forms ``python -m workflows.pipeline``, ``python -m workflows.single_fiber``,
+``python -m workflows.bundle``, ``python -m workflows.crossval`` with the same options.
+
+Exit status: 0 success; 1 some FE cases failed (named in the log; the others are
+kept and a rerun computes only the missing ones); 2 bad input (one-line error,
+before any long work).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+log = logging.getLogger("workflows")
+
+STAGES = {
+    "run": ("pipeline", "the whole pipeline: single fibres and bundle in 3D FE, homogenisation, "
+                        "surrogate, cross-validation, figures"),
+    "single-fiber": ("single_fiber", "single fibres (each fibre type) in 3D FE: load clamps at every "
+                                     "load and slack tests at every step"),
+    "bundle": ("bundle", "the fibre bundle in 3D FE: load clamps at every load"),
+    "crossval": ("crossval", "homogenisation, surrogate and cross-validation tables and figures from "
+                             "the FE cases already in the run folder (run single-fiber and bundle first, "
+                             "or pass --no-fe)"),
+}
+
+_EPILOG = """\
+outputs (in the run folder):
+  hill_params.csv fv_points.csv crossval.csv slack.csv slack_fit.csv  result tables
+  tables_schema.md tables_schema.json   column documentation of the tables
+  surrogate_params.toml    fibre types + single-Hill equivalent, surrogate.load_parameter_set(path)
+  surrogate_bundle.toml    bundle composition, surrogate.export.load_bundle_model(path)
+  figures/*.png            load-clamp traces, force-velocity, power-velocity, slack test
+  vtu/<case>/*.vtu,.pvd    FE fields of the middle-load clamps
+  cases/<case>.csv,.json   every finished FE case (resume: a rerun skips them)
+  manifest.json            inputs and their sha256, versions, wall times, preset, summary
+
+exit status: 0 ok, 1 some FE cases failed (named; rerun to retry them), 2 bad input.
+environment: NUMBA_CACHE_DIR (shared compiled kernels; default a folder in the temp dir),
+OPENBLAS_NUM_THREADS (default 1).
+"""
+
+
+def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
+    ap.add_argument("--preset", choices=["quick", "paper"], default=None,
+                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, about 1.5 min on 2 "
+                         "cores (default); paper: source resolutions (cylinder and bundle preset "
+                         "'source', 12 loads, 100 ms clamps, 5 slack steps), many hours (estimated "
+                         "5-10 h on 2 cores, mostly the 24,500-element bundle)")
+    ap.add_argument("--config", metavar="FILE", default=None,
+                    help="TOML file overriding preset values (loads, durations, meshes, fibre diameter, "
+                         "parameter file, section image/table/pixel size); unknown keys are errors "
+                         "(keys below)")
+    ap.add_argument("--params", metavar="FILE", default=None,
+                    help="fibre parameter file (TOML, keys of data/fibre_params.toml); overrides the "
+                         "config's params_file")
+    ap.add_argument("--out", metavar="DIR", default="results",
+                    help="run folder (default: results/); reruns with the same inputs resume in it")
+    if stage != "crossval":
+        ap.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="use an existing dask.distributed scheduler, e.g. tcp://host:8786 "
+                             "(workers must see the same input files; VTU files are written by the "
+                             "workers)")
+        ap.add_argument("--workers", metavar="N", type=_workers, default=None,
+                        help="LocalCluster worker processes (1 thread each; default: the available "
+                             "cores); 0: serial in this process, for debugging")
+    if stage in ("pipeline", "crossval"):
+        ap.add_argument("--no-fe", action="store_true",
+                        help="skip the 3D FE: homogenise and cross-validate the lumped surrogate only "
+                             "(seconds)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
+    ap.add_argument("-q", "--quiet", action="store_true", help="warnings and the summary line only")
+
+
+def _workers(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers expects an integer >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"--workers expects an integer >= 0, got {n}")
+    return n
+
+
+def _config_keys() -> str:
+    from . import config
+    doc = config.__doc__
+    block = doc.split("::", 1)[1].rstrip()
+    return "config file keys (TOML; all optional; relative paths are relative to the file):" + block + "\n\n"
+
+
+def parser(stage: str, prog: str | None = None) -> argparse.ArgumentParser:
+    desc = next(d for s, d in STAGES.values() if s == stage)
+    ap = argparse.ArgumentParser(prog=prog or f"python -m workflows.{stage}",
+                                 description=f"Run {desc}.", epilog=_config_keys() + _EPILOG,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_options(ap, stage)
+    return ap
+
+
+def setup_logging(verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else logging.DEBUG if verbose > 1 else logging.INFO
+    h = logging.StreamHandler(sys.stderr)
+    h.setFormatter(logging.Formatter("[%(asctime)s] %(message)s", "%H:%M:%S"))
+    log.handlers[:] = [h]
+    log.setLevel(level)
+    log.propagate = False
+
+
+# ----------------------------------------------------------------------------- manifest
+_PACKAGES = ["fibre-fem-hill", "numpy", "scipy", "numba", "pandas", "lmfit", "meshio", "pyamg",
+             "matplotlib", "tqdm", "dask", "distributed", "pillow"]
+
+
+def versions() -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+    out = {"python": platform.python_version()}
+    for p in _PACKAGES:
+        try:
+            out[p] = version(p)
+        except PackageNotFoundError:
+            out[p] = None
+    return out
+
+
+def _git_commit():
+    import subprocess
+    try:
+        r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                           text=True, timeout=5)
+        return r.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def write_manifest(out: Path, cfg, stage: str, walls: dict, extra: dict) -> Path:
+    """Merge this stage's record into ``manifest.json`` (atomically)."""
+    path = out / "manifest.json"
+    try:
+        old = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        old = {}
+    if old.get("config") != cfg.to_dict():
+        old = {}                       # another configuration: start afresh
+    stages = old.get("stages_wall_s", {})
+    stages.update(walls)
+    doc = {**old, "preset": cfg.preset, "command": [sys.argv[0].split("/")[-1], *sys.argv[1:]],
+           "last_stage": stage, "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "inputs": cfg.inputs(),
+           "config": cfg.to_dict(), "versions": versions(), "git_commit": _git_commit(),
+           "host": {"platform": platform.platform(), "cpus": os.cpu_count()},
+           "stages_wall_s": stages, **extra}
+    tmp = path.with_name(f".manifest.json.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(doc, indent=2, default=str) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+# ----------------------------------------------------------------------------- stages
+def _summary_line(out: Path, wall: float, summary: dict | None, sweep) -> str:
+    parts = [f"done in {wall:.0f} s: results in {out}/"]
+    if summary:
+        lv = []
+        for lev, d in summary["levels"].items():
+            if "P0_kPa" in d:
+                lv.append(f"{lev.replace('fibre_', '')} {d['P0_kPa']:.1f}/{d['Vmax_L0_per_s']:.3f}/{d['kc']:.2f}")
+        if lv:
+            model = "FE" if "fe" in summary["reference_model"].values() else "surrogate"
+            parts.append(f"{model} fits P0 kPa/Vmax L0/s/k_c: " + ", ".join(lv))
+    if sweep is not None:
+        parts.append(f"FE cases: {len(sweep.computed)} run, {len(sweep.skipped)} reused, "
+                     f"{len(sweep.failed)} failed")
+    return " | ".join(parts)
+
+
+def run_stage(stage: str, argv=None, prog: str | None = None) -> int:
+    """Parse ``argv`` and run ``stage`` (pipeline, single_fiber, bundle or crossval)."""
+    args = parser(stage, prog).parse_args(argv)
+    setup_logging(args.verbose, args.quiet)
+    from .config import ConfigError, check_out_dir, load_config
+    t_start = time.perf_counter()
+    no_fe = getattr(args, "no_fe", False)
+    try:
+        cfg = load_config(args.preset, args.config, args.params)
+        out = check_out_dir(args.out)
+        from . import stages as st
+        ps = st.load_params(cfg)
+        bm, sec = st.validate_inputs(cfg, ps, fe=not no_fe)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    from .runner import CaseStore, _setup_env, run_cases
+    _setup_env()
+    store = CaseStore(out)
+    fibre_cases = st.fibre_cases(cfg, ps, out)
+    bundle_cases = st.bundle_cases(cfg, ps, out)
+    if stage == "crossval" and not no_fe and not any(store.done(c) for c in fibre_cases + bundle_cases):
+        print(f"error: no finished FE cases for this configuration in {out}/cases; run "
+              f"'python -m workflows.single_fiber' and 'python -m workflows.bundle' with the same "
+              f"options first, or pass --no-fe", file=sys.stderr)
+        return 2
+    want = {"pipeline": [] if no_fe else bundle_cases + fibre_cases, "single_fiber": fibre_cases,
+            "bundle": bundle_cases, "crossval": []}[stage]
+    client = None
+    if want and args.scheduler:
+        from .runner import make_client
+        try:
+            client = make_client(None, args.scheduler)
+        except (OSError, TimeoutError, ValueError) as e:
+            print(f"error: cannot reach the dask scheduler {args.scheduler}: {e}", file=sys.stderr)
+            return 2
+    log.info("%s: preset %s, run folder %s, parameters %s", stage, cfg.preset, out, cfg.params_file)
+    walls, extra = {}, {}
+    sweep = None
+    if want:
+        log.info("FE: %d case(s): fibres %s (%s mesh, d = %g um), bundle %s mesh (%d hexes); "
+                 "workers: %s", len(want), ", ".join(cfg.fibre_types) if stage != "bundle" else "-",
+                 cfg.fibre_mesh_name, cfg.diameter_um, cfg.bundle_mesh_name, len(bm.hexes),
+                 "serial" if args.workers == 0 and not args.scheduler else
+                 (args.scheduler or args.workers or "all cores"))
+        try:
+            sweep = run_cases(want, store, workers=args.workers, client=client,
+                              desc="FE cases", progress=not args.no_progress)
+        finally:
+            if client is not None:
+                client.close()
+        walls["fe_sweep" if stage == "pipeline" else stage] = sweep.wall_s
+        extra["fe_cases"] = sweep.to_dict()
+        log.info("FE cases: %d run, %d reused, %d failed in %.0f s", len(sweep.computed), len(sweep.skipped),
+                 len(sweep.failed), sweep.wall_s)
+    summary = None
+    if stage in ("pipeline", "crossval"):
+        t0 = time.perf_counter()
+        from .homogenise import analyse
+        fv, sl, tr, info = ([], [], {}, {}) if no_fe else st.fe_results(fibre_cases + bundle_cases, store, cfg)
+        if not no_fe:
+            missing = sorted({c["level"] for c in fibre_cases + bundle_cases} - set(info))
+            if missing:
+                log.warning("no FE results for level(s) %s: the surrogate is their reference", missing)
+        summary = analyse(cfg, ps, bm, sec, out, fv, sl, tr, info, progress=not args.no_progress)
+        walls["homogenise_surrogate_crossval"] = time.perf_counter() - t0
+        extra["summary"] = summary
+    elif sweep is not None:
+        summary = _fe_only_summary(want, store, cfg)
+        extra[f"{stage}_summary"] = summary
+    wall = time.perf_counter() - t_start
+    walls[f"{stage}_total"] = wall
+    write_manifest(out, cfg, stage, walls, extra)
+    print(_summary_line(out, wall, summary, sweep), flush=True)
+    if sweep is not None and sweep.failed:
+        print(f"error: {len(sweep.failed)} FE case(s) failed: {', '.join(sorted(sweep.failed))} "
+              f"(details in {out}/cases/*.error.json; rerun to retry them)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fe_only_summary(cases, store, cfg) -> dict:
+    """Fits of the FE points of one stage (for its summary line)."""
+    import numpy as np
+    import pandas as pd
+    from homogenize import FitError, fit_hill
+    from . import stages as st
+    fv, _, _, info = st.fe_results(cases, store, cfg)
+    out = {"levels": {}, "reference_model": {}}
+    if not fv:
+        return out
+    df = pd.DataFrame(fv)
+    for lev, g in df.groupby("level", sort=False):
+        P_iso = info[lev]["P_iso_kPa"]
+        out["reference_model"][lev] = "fe"
+        d = {"P_iso_kPa": P_iso}
+        try:
+            f = fit_hill(np.r_[0.0, g.velocity_L0_per_s], np.r_[P_iso, g.stress_kPa], space="stress",
+                         conf_interval=False)
+            d.update(P0_kPa=f.P0_kPa, Vmax_L0_per_s=f.Vmax_L0_per_s, kc=f.kc)
+        except FitError as e:
+            log.warning("%s: fit failed: %s", lev, e)
+        out["levels"][lev] = d
+    return out
+
+
+def main(argv=None) -> int:
+    """Console script: ``fibre-pipeline [run|single-fiber|bundle|crossval] [options]``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in STAGES:
+        cmd = argv.pop(0)
+        return run_stage(STAGES[cmd][0], argv, prog=f"fibre-pipeline {cmd}")
+    if argv and argv[0] in ("-h", "--help"):
+        print("usage: fibre-pipeline [run|single-fiber|bundle|crossval] [options]\n\n"
+              + __doc__.split("\n\n")[1] + "\n\nsubcommands:\n"
+              + "\n".join(f"  {k:<13} {d}" for k, (_, d) in STAGES.items())
+              + "\n\n'fibre-pipeline SUBCOMMAND --help' lists the options (without a subcommand: run).")
+        return 0
+    return run_stage("pipeline", argv, prog="fibre-pipeline")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,359 @@
+"""Run configuration: presets, TOML overrides, strict validation.
+
+A run is described by a :class:`RunConfig`, built from a preset (``quick`` or
+``paper``) and optionally a TOML file overriding some of its values. Every value
+is validated before any long work starts; a violation raises :class:`ConfigError`
+with a one-line message naming the key, the value and the rule.
+
+Config file (all keys optional; relative paths are relative to the file)::
+
+    preset = "quick"                 # base preset (the --preset option wins if given)
+    params_file = "my_params.toml"   # fibre parameters (format of data/fibre_params.toml)
+
+    [fibre]
+    types = ["fast", "slow"]         # fibre types of the parameter file to simulate
+    diameter_um = 80.0
+    mesh = "coarse"                  # fullfem.meshgen.CYLINDER_PRESETS name, or
+                                     # {n_core = 2, n_ring = 1, n_axial = 4}
+    loads = [0.1, 0.3, 0.5, 0.7, 0.9]   # load-clamp loads, fractions of P_iso in (0, 1)
+    clamp_duration_s = 0.05
+    clamp_dt_max_s = 0.002           # largest FE time step of a load clamp
+    slack_dL = [0.09, 0.11, 0.13]    # slack-test steps, fractions of L0 in (0, 1)
+    slack_hold_s = {fast = 0.1, slow = 0.25}   # or one number for all types
+    slack_ramp_s = 0.001
+
+    [bundle]
+    mesh = {mesh_pixel_um = 10.0, n_axial = 2}  # or a BUNDLE_PRESETS name
+    loads = [0.1, 0.3, 0.5, 0.7, 0.9]
+    clamp_duration_s = 0.05
+    clamp_dt_max_s = 0.002
+    section_image = "labels.png"     # segmented section (default: shipped synthetic one)
+    section_table = "fibres.csv"
+    section_pixel_um = 0.5           # default: the table's '# pixel_size_um' comment
+
+    [analysis]
+    surrogate_dt_s = 1e-4            # time step of the lumped surrogate's protocols
+    clamp_window = {t_skip_s = 0.002}   # homogenize.LoadClampWindow fields
+    slack_threshold = 0.01           # recovery threshold, fraction of P0
+
+    [output]
+    vtu = true                       # VTU series of the middle-load clamps
+    figures = true
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["ConfigError", "PRESETS", "RunConfig", "load_config", "sha256_file", "check_out_dir"]
+
+
+class ConfigError(ValueError):
+    """The run configuration or an input file is invalid (one-line message)."""
+
+
+_QUICK_LOADS = [0.1, 0.25, 0.4, 0.55, 0.7, 0.85]
+_PAPER_LOADS = [0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95]
+
+PRESETS: dict[str, dict] = {
+    "quick": {
+        "params_file": None,
+        "fibre": {"types": ["fast", "slow"], "diameter_um": 80.0, "mesh": "coarse",
+                  "loads": _QUICK_LOADS, "clamp_duration_s": 0.05, "clamp_dt_max_s": 2e-3,
+                  "slack_dL": [0.09, 0.11, 0.13], "slack_hold_s": {"fast": 0.1, "slow": 0.25},
+                  "slack_ramp_s": 1e-3},
+        "bundle": {"mesh": {"mesh_pixel_um": 10.0, "n_axial": 2}, "loads": _QUICK_LOADS,
+                   "clamp_duration_s": 0.05, "clamp_dt_max_s": 2e-3, "section_image": None,
+                   "section_table": None, "section_pixel_um": None},
+        "analysis": {"surrogate_dt_s": 1e-4, "clamp_window": {}, "slack_threshold": 0.01},
+        "output": {"vtu": True, "figures": True},
+    },
+    "paper": {
+        "params_file": None,
+        "fibre": {"types": ["fast", "slow"], "diameter_um": 80.0, "mesh": "source",
+                  "loads": _PAPER_LOADS, "clamp_duration_s": 0.1, "clamp_dt_max_s": 1e-3,
+                  "slack_dL": [0.07, 0.09, 0.11, 0.13, 0.15],
+                  "slack_hold_s": {"fast": 0.15, "slow": 0.4}, "slack_ramp_s": 1e-3},
+        "bundle": {"mesh": "source", "loads": _PAPER_LOADS, "clamp_duration_s": 0.1,
+                   "clamp_dt_max_s": 1e-3, "section_image": None, "section_table": None,
+                   "section_pixel_um": None},
+        "analysis": {"surrogate_dt_s": 5e-5, "clamp_window": {}, "slack_threshold": 0.01},
+        "output": {"vtu": True, "figures": True},
+    },
+}
+
+_SECTIONS = {"fibre", "bundle", "analysis", "output"}
+_TOP = {"preset", "params_file"} | _SECTIONS
+
+
+# ----------------------------------------------------------------------------- helpers
+def sha256_file(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _where(section: str | None, key: str) -> str:
+    return f"{section}.{key}" if section else key
+
+
+def _num(where: str, v, *, positive=True, integer=False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"config: '{where}' = {v!r} must be a number")
+    if integer and not (isinstance(v, int) or float(v).is_integer()):
+        raise ConfigError(f"config: '{where}' = {v!r} must be an integer")
+    if not math.isfinite(v):
+        raise ConfigError(f"config: '{where}' = {v!r} must be finite")
+    if positive and not v > 0:
+        raise ConfigError(f"config: '{where}' = {v!r} must be > 0")
+    return int(v) if integer else float(v)
+
+
+def _fractions(where: str, v, min_len: int) -> list[float]:
+    if not isinstance(v, list) or not v:
+        raise ConfigError(f"config: '{where}' = {v!r} must be a non-empty list of numbers")
+    out = []
+    for i, x in enumerate(v):
+        x = _num(f"{where}[{i}]", x, positive=False)
+        if not 0.0 < x < 1.0:
+            raise ConfigError(f"config: '{where}[{i}]' = {x!r} must lie in the open interval (0, 1)")
+        out.append(x)
+    if len(set(out)) != len(out):
+        raise ConfigError(f"config: '{where}' = {v!r} has repeated values")
+    if len(out) < min_len:
+        raise ConfigError(f"config: '{where}' needs at least {min_len} values, got {len(out)}")
+    return sorted(out)
+
+
+def _path(where: str, v, base: Path) -> Path | None:
+    if v is None:
+        return None
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"config: '{where}' = {v!r} must be a file path (string)")
+    p = Path(v).expanduser()
+    if not p.is_absolute():
+        p = base / p
+    if not p.is_file():
+        raise ConfigError(f"config: '{where}': file not found: {p}")
+    return p.resolve()
+
+
+def _check_keys(where: str, table, allowed) -> None:
+    if not isinstance(table, dict):
+        raise ConfigError(f"config: '{where}' must be a table, got {table!r}")
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ConfigError(f"config: unknown key(s) {unknown} in {where or 'top level'}; "
+                          f"allowed: {sorted(allowed)}")
+
+
+def _merge(base: dict, over: dict, where: str = "") -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        w = _where(where, k) if where else k
+        if k in _SECTIONS and not where:
+            _check_keys(w, v, base[k])
+            out[k] = _merge(base[k], v, k)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+# ----------------------------------------------------------------------------- config
+@dataclass(frozen=True)
+class RunConfig:
+    """A validated run configuration (see the module docstring for the keys)."""
+
+    preset: str
+    params_file: Path
+    fibre_types: tuple
+    diameter_um: float
+    fibre_mesh_name: str
+    fibre_mesh: dict
+    fibre_loads: tuple
+    fibre_clamp_duration_s: float
+    fibre_clamp_dt_max_s: float
+    slack_dL: tuple
+    slack_hold_s: dict
+    slack_ramp_s: float
+    bundle_mesh_name: str
+    bundle_mesh: dict
+    bundle_loads: tuple
+    bundle_clamp_duration_s: float
+    bundle_clamp_dt_max_s: float
+    section_image: Path | None
+    section_table: Path | None
+    section_pixel_um: float | None
+    surrogate_dt_s: float
+    clamp_window: dict
+    slack_threshold: float
+    vtu: bool
+    figures: bool
+    config_file: Path | None = None
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def inputs(self) -> dict:
+        """Input files with their sha256 (for the manifest)."""
+        files = {"params_file": self.params_file, "config_file": self.config_file,
+                 "section_image": self.section_image, "section_table": self.section_table}
+        if self.section_image is None:
+            from fullfem.section import SYNTHETIC_LABELS_FILE, SYNTHETIC_TABLE_FILE
+            files["section_image"], files["section_table"] = SYNTHETIC_LABELS_FILE, SYNTHETIC_TABLE_FILE
+        return {k: {"path": str(p), "sha256": sha256_file(p)} for k, p in files.items() if p is not None}
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("raw")
+        return {k: (str(v) if isinstance(v, Path) else list(v) if isinstance(v, tuple) else v)
+                for k, v in d.items()}
+
+
+def _mesh(where: str, v, presets: dict, fields: dict) -> tuple[str, dict]:
+    if isinstance(v, str):
+        if v not in presets:
+            raise ConfigError(f"config: '{where}' = {v!r} is not a mesh preset; known: {sorted(presets)}")
+        return v, dict(presets[v])
+    if isinstance(v, dict):
+        _check_keys(where, v, fields)
+        missing = sorted(k for k, req in fields.items() if req and k not in v)
+        if missing:
+            raise ConfigError(f"config: '{where}' lacks key(s) {missing}")
+        out = {}
+        for k, x in v.items():
+            integer = k in ("n_core", "n_ring", "n_axial", "smooth_iterations")
+            out[k] = _num(f"{where}.{k}", x, integer=integer, positive=(k != "smooth_iterations"))
+            if k == "smooth_iterations" and out[k] < 0:
+                raise ConfigError(f"config: '{where}.{k}' = {x!r} must be >= 0")
+        return "custom", out
+    raise ConfigError(f"config: '{where}' = {v!r} must be a preset name or a table")
+
+
+def load_config(preset: str | None = None, config_file=None, params_file=None) -> RunConfig:
+    """Validated :class:`RunConfig` from a preset, a TOML file and a parameter-file override."""
+    from fullfem.bundle_mesh import BUNDLE_PRESETS
+    from fullfem.meshgen import CYLINDER_PRESETS
+    from homogenize.extract import LoadClampWindow
+
+    doc: dict[str, Any] = {}
+    base = Path.cwd()
+    cfile = None
+    if config_file is not None:
+        cfile = Path(config_file).expanduser()
+        if not cfile.is_file():
+            raise ConfigError(f"config file not found: {cfile}")
+        try:
+            doc = tomllib.loads(cfile.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise ConfigError(f"config file {cfile}: not valid TOML: {e}") from None
+        cfile = cfile.resolve()
+        base = cfile.parent
+        _check_keys("", doc, _TOP)
+    name = preset or doc.get("preset", "quick")
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ConfigError(f"config: 'preset' = {name!r} is not a preset; known: {sorted(PRESETS)}")
+    raw = _merge(PRESETS[name], {k: v for k, v in doc.items() if k != "preset"})
+    f, b, a, o = raw["fibre"], raw["bundle"], raw["analysis"], raw["output"]
+
+    pf = params_file if params_file is not None else raw["params_file"]
+    if pf is None:
+        from surrogate.params import DEFAULT_PARAMS_FILE
+        pfile = DEFAULT_PARAMS_FILE
+    elif params_file is not None:
+        pfile = Path(params_file).expanduser()
+        if not pfile.is_file():
+            raise ConfigError(f"--params: file not found: {pfile}")
+        pfile = pfile.resolve()
+    else:
+        pfile = _path("params_file", pf, base)
+    from surrogate import ParameterError, load_parameter_set
+    try:
+        ps = load_parameter_set(pfile)
+    except ParameterError as e:
+        raise ConfigError(f"parameter file: {e}") from None
+
+    types = f["types"]
+    if not (isinstance(types, list) and types and all(isinstance(t, str) for t in types)):
+        raise ConfigError(f"config: 'fibre.types' = {types!r} must be a non-empty list of type names")
+    for t in types:
+        if t not in ps.fibres:
+            raise ConfigError(f"config: 'fibre.types': type {t!r} is not in {pfile} "
+                              f"(known: {sorted(ps.fibres)})")
+    hold = f["slack_hold_s"]
+    if isinstance(hold, dict):
+        _check_keys("fibre.slack_hold_s", hold, types)
+        missing = [t for t in types if t not in hold]
+        if missing:
+            raise ConfigError(f"config: 'fibre.slack_hold_s' lacks fibre type(s) {missing}")
+        hold = {t: _num(f"fibre.slack_hold_s.{t}", hold[t]) for t in types}
+    else:
+        h = _num("fibre.slack_hold_s", hold)
+        hold = {t: h for t in types}
+
+    fm_name, fm = _mesh("fibre.mesh", f["mesh"], CYLINDER_PRESETS,
+                        {"n_core": True, "n_ring": True, "n_axial": True})
+    bm_name, bm = _mesh("bundle.mesh", b["mesh"], BUNDLE_PRESETS,
+                        {"mesh_pixel_um": True, "n_axial": True, "smooth_iterations": False})
+    img = _path("bundle.section_image", b["section_image"], base)
+    tab = _path("bundle.section_table", b["section_table"], base)
+    if (img is None) != (tab is None):
+        raise ConfigError("config: 'bundle.section_image' and 'bundle.section_table' must be given together")
+    px = b["section_pixel_um"]
+    px = None if px is None else _num("bundle.section_pixel_um", px)
+    if px is not None and img is None:
+        raise ConfigError("config: 'bundle.section_pixel_um' needs 'bundle.section_image'")
+
+    win = a["clamp_window"]
+    wfields = {fl.name: fl for fl in dataclasses.fields(LoadClampWindow)}
+    _check_keys("analysis.clamp_window", win, wfields)
+    win = {k: (None if v is None else _num(f"analysis.clamp_window.{k}", v, integer=(k == "min_points")))
+           for k, v in win.items()}
+    thr = _num("analysis.slack_threshold", a["slack_threshold"])
+    if not thr < 1:
+        raise ConfigError(f"config: 'analysis.slack_threshold' = {thr!r} must lie in (0, 1)")
+    for k in ("vtu", "figures"):
+        if not isinstance(o[k], bool):
+            raise ConfigError(f"config: 'output.{k}' = {o[k]!r} must be true or false")
+
+    cfg = RunConfig(
+        preset=name, params_file=Path(pfile).resolve(), fibre_types=tuple(types),
+        diameter_um=_num("fibre.diameter_um", f["diameter_um"]), fibre_mesh_name=fm_name, fibre_mesh=fm,
+        fibre_loads=tuple(_fractions("fibre.loads", f["loads"], 3)),
+        fibre_clamp_duration_s=_num("fibre.clamp_duration_s", f["clamp_duration_s"]),
+        fibre_clamp_dt_max_s=_num("fibre.clamp_dt_max_s", f["clamp_dt_max_s"]),
+        slack_dL=tuple(_fractions("fibre.slack_dL", f["slack_dL"], 2)), slack_hold_s=hold,
+        slack_ramp_s=_num("fibre.slack_ramp_s", f["slack_ramp_s"]),
+        bundle_mesh_name=bm_name, bundle_mesh=bm,
+        bundle_loads=tuple(_fractions("bundle.loads", b["loads"], 3)),
+        bundle_clamp_duration_s=_num("bundle.clamp_duration_s", b["clamp_duration_s"]),
+        bundle_clamp_dt_max_s=_num("bundle.clamp_dt_max_s", b["clamp_dt_max_s"]),
+        section_image=img, section_table=tab, section_pixel_um=px,
+        surrogate_dt_s=_num("analysis.surrogate_dt_s", a["surrogate_dt_s"]), clamp_window=win,
+        slack_threshold=thr, vtu=o["vtu"], figures=o["figures"], config_file=cfile, raw=raw)
+    for what, dur, dtm in (("fibre", cfg.fibre_clamp_duration_s, cfg.fibre_clamp_dt_max_s),
+                           ("bundle", cfg.bundle_clamp_duration_s, cfg.bundle_clamp_dt_max_s)):
+        if dtm >= dur:
+            raise ConfigError(f"config: '{what}.clamp_dt_max_s' = {dtm!r} must be below "
+                              f"'{what}.clamp_duration_s' = {dur!r}")
+    return cfg
+
+
+def check_out_dir(out) -> Path:
+    """Create the run folder and make sure files can be written into it."""
+    out = Path(out).expanduser()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".write_test.{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"output folder {out} is not writable: {e.strerror or e}") from None
+    return out.resolve()

@@ -1,0 +1,320 @@
+"""Independent FE cases, their keys and files, and the executors that run them.
+
+A *case* is one protocol run on one specimen (a load clamp at one load, a slack
+test at one step), described by a JSON-able dict; the specimen's isometric state
+(P_iso, in the case's attrs) is computed once per worker process and reused. Its *key*
+is the sha256 of the canonical JSON of everything that determines the result
+(protocol arguments, every parameter value, mesh arguments, the sha256 of the
+section files, the sha256 of the ``surrogate`` and ``fullfem`` sources, :data:`CASE_FORMAT`), so a rerun with the same inputs finds it.
+
+Each finished case is stored in ``<run>/cases/`` as ``<name>.csv`` (the protocol
+DataFrame) and ``<name>.json`` (its inputs, key, attrs and wall time), where
+``<name>`` = ``<level>-<label>-<key[:16]>``. Both are written to a temporary file
+and moved into place with ``os.replace``, the JSON last: a case is finished
+exactly when its JSON exists. A failing case writes ``<name>.error.json`` instead
+and is retried on the next run.
+
+Executors: :func:`run_cases` with ``workers=0`` runs in this process (serial,
+for debugging); otherwise on a dask.distributed cluster: a new ``LocalCluster``
+(processes, one thread each; the workers inherit ``NUMBA_CACHE_DIR`` so they
+share compiled kernels) or an existing scheduler (``scheduler=ADDRESS``). The
+workers return results to this process, which writes the files as the cases
+finish (workers need no access to the run folder, except for VTU output).
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import logging
+import math
+import os
+import sys
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+log = logging.getLogger("workflows")
+
+CASE_FORMAT = 1
+_SPECIMENS: dict = {}          # per-process LRU cache: specimen key -> Specimen (isometric state kept)
+SPECIMEN_CACHE_SIZE = 3
+
+
+# ----------------------------------------------------------------------------- keys
+def canonical(obj) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """sha256 of the source of the packages a case's result depends on (surrogate, fullfem):
+    a code change makes every case new."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for pkg in ("surrogate", "fullfem"):
+        for f in sorted((root / pkg).glob("*.py")):
+            h.update(f.name.encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def case_key(case: dict) -> str:
+    """sha256 of the case's inputs: everything but ``paths``, ``label``, ``level`` and
+    ``vtu_dir``, plus :data:`CASE_FORMAT` (the code digest is one of the inputs)."""
+    core = {k: v for k, v in case.items() if k not in ("paths", "label", "level", "vtu_dir")}
+    return hashlib.sha256(canonical({"format": CASE_FORMAT, **core}).encode()).hexdigest()
+
+
+def case_name(case: dict) -> str:
+    return f"{case['level']}-{case['label']}-{case_key(case)[:16]}"
+
+
+# ----------------------------------------------------------------------------- worker side
+def _setup_env():
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / "numba_fibre_fem_hill"))
+
+
+def _parameter_set(doc: dict):
+    from surrogate.params import parameter_set_from_dict
+    return parameter_set_from_dict(doc, "case parameters")
+
+
+def build_specimen(spec: dict, paths: dict):
+    """The :class:`fullfem.protocols.Specimen` of a case's ``specimen`` entry."""
+    from fullfem.material import spec_matrix
+    ps = _parameter_set(spec["params"])
+    matrix = spec_matrix(ps.matrix)
+    if spec["type"] == "fibre":
+        from fullfem.protocols import fibre_specimen
+        return fibre_specimen(ps[spec["fibre_type"]], spec["diameter_um"], "coarse", matrix=matrix,
+                              **spec["mesh"])
+    if spec["type"] == "bundle":
+        from fullfem.bundle import bundle_specimen
+        from fullfem.section import load_section, load_synthetic_section
+        if paths.get("section_image"):
+            sec = load_section(paths["section_image"], paths["section_table"],
+                               spec["section"].get("pixel_um"), ps)
+        else:
+            sec = load_synthetic_section(ps)
+        return bundle_specimen(sec, preset="coarse", matrix=matrix, **spec["mesh"])
+    raise ValueError(f"unknown specimen type {spec['type']!r}")
+
+
+def specimen(case: dict):
+    key = hashlib.sha256(canonical(case["specimen"]).encode()).hexdigest()
+    sp = _SPECIMENS.pop(key, None)
+    if sp is None:
+        while len(_SPECIMENS) >= SPECIMEN_CACHE_SIZE:      # least recently used goes
+            _SPECIMENS.pop(next(iter(_SPECIMENS)))
+        sp = build_specimen(case["specimen"], case.get("paths", {}))
+    _SPECIMENS[key] = sp
+    return sp
+
+
+def execute_case(case: dict) -> dict:
+    """Run one case (in a worker or in this process). Never raises: returns a dict with
+    ``ok``, ``frame`` (DataFrame) / ``error``, ``attrs`` and ``wall_s``."""
+    _setup_env()
+    t0 = time.perf_counter()
+    try:
+        from fullfem.protocols import StepControl
+        sp = specimen(case)
+        t_iso = time.perf_counter()
+        P_iso = sp.isometric_state()
+        t_iso = time.perf_counter() - t_iso
+        pr = case["protocol"]
+        vtu = case.get("vtu_dir")
+        tmp_vtu = None
+        if vtu:
+            tmp_vtu = Path(vtu).parent / f".tmp-{Path(vtu).name}-{os.getpid()}"
+        if case["kind"] == "load_clamp":
+            df = sp.load_clamp(pr["load_fraction"], duration_s=pr["duration_s"],
+                               ctrl=StepControl(dt_max_s=pr["dt_max_s"]), vtu_dir=tmp_vtu)
+        elif case["kind"] == "slack_test":
+            df = sp.slack_test(pr["dL_fraction"], ramp_s=pr["ramp_s"], hold_s=pr["hold_s"],
+                               vtu_dir=tmp_vtu)
+        else:
+            raise ValueError(f"unknown case kind {case['kind']!r}")
+        if tmp_vtu is not None and tmp_vtu.is_dir():
+            import shutil
+            dest = Path(vtu)
+            if dest.exists():
+                shutil.rmtree(dest)
+            os.replace(tmp_vtu, dest)
+        attrs = {k: v for k, v in df.attrs.items() if isinstance(v, (int, float, str))}
+        attrs.update(P_iso_kPa=float(P_iso), area_um2=float(sp.area_um2), L0_um=float(sp.L0_um),
+                     n_elements=int(sp.mesh.n_elements), n_nodes=int(sp.mesh.n_nodes),
+                     isometric_wall_s=t_iso, worker_pid=os.getpid())
+        if hasattr(sp, "area_fraction_by_type"):
+            attrs.update({f"area_fraction[{t}]": v for t, v in sp.area_fraction_by_type().items()})
+        return {"ok": True, "frame": df, "attrs": attrs, "wall_s": time.perf_counter() - t0}
+    except Exception as e:  # noqa: BLE001  (reported per case; the sweep goes on)
+        return {"ok": False, "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(),
+                "wall_s": time.perf_counter() - t0}
+
+
+# ----------------------------------------------------------------------------- store
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+class CaseStore:
+    """The ``cases/`` folder of a run."""
+
+    def __init__(self, run_dir):
+        self.dir = Path(run_dir) / "cases"
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def paths(self, case: dict) -> tuple[Path, Path, Path]:
+        n = case_name(case)
+        return self.dir / f"{n}.csv", self.dir / f"{n}.json", self.dir / f"{n}.error.json"
+
+    def done(self, case: dict) -> bool:
+        csv, meta, _ = self.paths(case)
+        return meta.is_file() and csv.is_file()
+
+    def save(self, case: dict, res: dict) -> None:
+        csv, meta, err = self.paths(case)
+        if res["ok"]:
+            tmp = csv.with_name(f".{csv.name}.tmp{os.getpid()}")
+            res["frame"].to_csv(tmp, index=False)
+            os.replace(tmp, csv)
+            _atomic_write_text(meta, json.dumps(_jsonable(
+                {"key": case_key(case), "case": case, "attrs": res["attrs"],
+                 "wall_s": res["wall_s"], "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}), indent=1))
+            if err.exists():
+                err.unlink()
+        else:
+            _atomic_write_text(err, json.dumps(_jsonable(
+                {"key": case_key(case), "case": case, "error": res["error"],
+                 "traceback": res.get("traceback", ""), "wall_s": res["wall_s"]}), indent=1))
+
+    def load(self, case: dict) -> tuple[pd.DataFrame, dict]:
+        csv, meta, _ = self.paths(case)
+        df = pd.read_csv(csv)
+        m = json.loads(meta.read_text())
+        df.attrs.update(m["attrs"])
+        return df, m
+
+
+# ----------------------------------------------------------------------------- executors
+@dataclass
+class SweepReport:
+    """What :func:`run_cases` did."""
+
+    computed: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
+    failed: dict = field(default_factory=dict)        # case name -> error
+    wall_s: float = 0.0
+    case_wall_s: dict = field(default_factory=dict)   # case name -> worker wall time
+
+    def to_dict(self) -> dict:
+        return {"computed": len(self.computed), "skipped": len(self.skipped),
+                "failed": dict(self.failed), "wall_s": self.wall_s,
+                "case_wall_s": self.case_wall_s}
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+    return tqdm(total=total, desc=desc, unit="case", disable=not enabled, leave=True,
+                dynamic_ncols=True)
+
+
+def make_client(workers: int | None, scheduler: str | None):
+    """A dask client: ``scheduler`` address, or a LocalCluster of ``workers`` processes."""
+    _setup_env()
+    from dask.distributed import Client, LocalCluster
+    if scheduler:
+        return Client(scheduler, timeout="10s")
+    n = workers if workers else max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                                    else (os.cpu_count() or 1))
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster)
+
+
+def run_cases(cases: list[dict], store: CaseStore, *, workers: int | None = None,
+              scheduler: str | None = None, client=None, desc: str = "FE cases",
+              progress: bool = True) -> SweepReport:
+    """Run the unfinished ``cases``; finished ones (same key) are skipped.
+
+    ``workers=0`` and no ``scheduler``/``client``: serial, in this process.
+    """
+    rep = SweepReport()
+    t0 = time.perf_counter()
+    todo, seen = [], set()
+    for c in cases:
+        n = case_name(c)
+        if n in seen:
+            continue
+        seen.add(n)
+        if store.done(c):
+            rep.skipped.append(n)
+        else:
+            todo.append(c)
+    if rep.skipped:
+        log.info("%s: %d of %d case(s) already finished in %s, skipped", desc, len(rep.skipped),
+                 len(cases), store.dir)
+
+    def finish(c, res, bar):
+        n = case_name(c)
+        store.save(c, res)
+        rep.case_wall_s[n] = res["wall_s"]
+        if res["ok"]:
+            rep.computed.append(n)
+        else:
+            rep.failed[n] = res["error"]
+            bar.write(f"case {n} FAILED: {res['error']}", file=sys.stderr)
+            log.debug("case %s traceback:\n%s", n, res.get("traceback", ""))
+        bar.update(1)
+
+    if not todo:
+        rep.wall_s = time.perf_counter() - t0
+        return rep
+    bar = _progress(len(todo), desc, progress)
+    try:
+        if client is None and not scheduler and workers == 0:
+            for c in todo:
+                bar.set_postfix_str(c["level"] + " " + c["label"], refresh=False)
+                finish(c, execute_case(c), bar)
+        else:
+            from dask.distributed import as_completed
+            own = client is None
+            cl = make_client(workers, scheduler) if own else client
+            try:
+                futs = {cl.submit(execute_case, c, key=f"case-{case_name(c)}", pure=False): c for c in todo}
+                for fut in as_completed(futs):
+                    c = futs[fut]
+                    try:
+                        res = fut.result()
+                    except Exception as e:  # noqa: BLE001  (worker died, cancelled, ...)
+                        res = {"ok": False, "error": f"{type(e).__name__}: {e}", "wall_s": math.nan}
+                    finish(c, res, bar)
+            finally:
+                if own:
+                    cluster = getattr(cl, "cluster", None)
+                    cl.close()
+                    if cluster is not None:
+                        cluster.close()
+    finally:
+        bar.close()
+    rep.wall_s = time.perf_counter() - t0
+    return rep

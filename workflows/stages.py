@@ -1,0 +1,201 @@
+"""The FE case lists of the single-fibre and bundle stages, and what is read from them.
+
+Levels: ``fibre_<type>`` (one straight fibre per type of ``fibre.types``) and
+``bundle``. Models in the tables: ``fe`` (3D FE), ``hill_input`` (the input Hill
+law(s) in steady state: each fibre's own law, for the bundle its fibre types in
+parallel with the FE mesh's area fractions, solved directly), ``multi_hill`` (the
+lumped multi-Hill surrogate in the time domain, same protocol and velocity window
+as the FE), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
+and area-weighted other parameters, time domain).
+
+Velocity window (SPEC 7: "constant velocity" is an approximation): every load
+clamp, FE or surrogate, goes through :func:`homogenize.load_clamp_velocity` with
+the run's ``analysis.clamp_window`` (default: t_skip 2 ms, start once the velocity
+and stress have settled, end after 0.03 L0 of shortening or at the trace end). If
+the velocity never settles in a short trace, the window is the trace's second
+half (``window_end_reason`` and ``window_start_s`` in fv_points tell which).
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import RunConfig, sha256_file
+from .runner import CaseStore, case_name, code_digest
+
+log = logging.getLogger("workflows")
+
+
+# ----------------------------------------------------------------------------- parameters
+def params_doc(ps, types=None) -> dict:
+    """A ParameterSet (or some of its fibre types) as the dict of its TOML file."""
+    fibres = {n: {k: v for k, v in dataclasses.asdict(f).items() if k != "name"}
+              for n, f in ps.fibres.items() if types is None or n in types}
+    m = {k: v for k, v in dataclasses.asdict(ps.matrix).items() if k != "name"}
+    return {"fibre": fibres, "matrix": m}
+
+
+def load_params(cfg: RunConfig):
+    from surrogate import load_parameter_set
+    return load_parameter_set(cfg.params_file)
+
+
+def load_section(cfg: RunConfig, ps):
+    from fullfem.section import load_section as _load, load_synthetic_section
+    if cfg.section_image is not None:
+        return _load(cfg.section_image, cfg.section_table, cfg.section_pixel_um, ps)
+    return load_synthetic_section(ps)
+
+
+# ----------------------------------------------------------------------------- cases
+def _label_load(p: float) -> str:
+    return f"clamp-p{p:.4g}"
+
+
+def fibre_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[dict]:
+    """Load clamps (every load) and slack tests (every step) of every fibre type."""
+    out = []
+    for t in cfg.fibre_types:
+        spec = {"type": "fibre", "fibre_type": t, "params": params_doc(ps, [t]), "code": code_digest(),
+                "diameter_um": cfg.diameter_um, "mesh": dict(cfg.fibre_mesh)}
+        mid = cfg.fibre_loads[len(cfg.fibre_loads) // 2]
+        for p in cfg.fibre_loads:
+            c = {"level": f"fibre_{t}", "label": _label_load(p), "kind": "load_clamp", "specimen": spec,
+                 "protocol": {"load_fraction": p, "duration_s": cfg.fibre_clamp_duration_s,
+                              "dt_max_s": cfg.fibre_clamp_dt_max_s}}
+            if cfg.vtu and p == mid and run_dir is not None:
+                c["vtu_dir"] = str(Path(run_dir) / "vtu" / case_name(c))
+            out.append(c)
+        for dL in cfg.slack_dL:
+            out.append({"level": f"fibre_{t}", "label": f"slack-dL{dL:.4g}", "kind": "slack_test",
+                        "specimen": spec,
+                        "protocol": {"dL_fraction": dL, "ramp_s": cfg.slack_ramp_s,
+                                     "hold_s": cfg.slack_hold_s[t]}})
+    return out
+
+
+def bundle_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[dict]:
+    """Load clamps of the bundle at every bundle load."""
+    files = cfg.inputs()
+    sec = {"image_sha256": files["section_image"]["sha256"], "table_sha256": files["section_table"]["sha256"],
+           "pixel_um": cfg.section_pixel_um}
+    spec = {"type": "bundle", "params": params_doc(ps), "section": sec, "mesh": dict(cfg.bundle_mesh),
+            "code": code_digest()}
+    paths = ({"section_image": str(cfg.section_image), "section_table": str(cfg.section_table)}
+             if cfg.section_image is not None else {})
+    out = []
+    mid = cfg.bundle_loads[len(cfg.bundle_loads) // 2]
+    for p in cfg.bundle_loads:
+        c = {"level": "bundle", "label": _label_load(p), "kind": "load_clamp", "specimen": spec,
+             "paths": paths,
+             "protocol": {"load_fraction": p, "duration_s": cfg.bundle_clamp_duration_s,
+                          "dt_max_s": cfg.bundle_clamp_dt_max_s}}
+        if cfg.vtu and p == mid and run_dir is not None:
+            c["vtu_dir"] = str(Path(run_dir) / "vtu" / case_name(c))
+        out.append(c)
+    return out
+
+
+# ----------------------------------------------------------------------------- extraction
+def clamp_velocity(df: pd.DataFrame, P_iso: float, window: dict):
+    """:func:`homogenize.load_clamp_velocity` with the run's window; falls back to the
+    trace's second half when the velocity never settles (short traces)."""
+    from homogenize import TraceError, load_clamp_velocity
+    try:
+        return load_clamp_velocity(df, window or None, P0_kPa=P_iso)
+    except TraceError as e:
+        t_end = float(df["time_s"].max())
+        w = {**(window or {}), "t_start_s": 0.5 * t_end, "min_points": min(10, max(3, len(df) // 3))}
+        log.debug("velocity window fallback (second half): %s", e)
+        return load_clamp_velocity(df, w, P0_kPa=P_iso)
+
+
+def slack_recovery(df: pd.DataFrame, P_iso: float, threshold: float, what: str = "slack test"):
+    """Recovery of a slack test, or None (logged) when the step did not take up the SE
+    slack or the tension did not recover within the hold."""
+    from homogenize import NoSlackError, TraceError, slack_recovery_time
+    try:
+        return slack_recovery_time(df, P_iso, threshold=threshold)
+    except NoSlackError:
+        log.info("%s: the step did not take up the SE slack (no drop below %g P0); left out of "
+                 "the slack line", what, threshold)
+    except TraceError as e:
+        log.warning("%s: %s (increase fibre.slack_hold_s); left out of the slack line", what, e)
+    return None
+
+
+def fe_results(cases: list[dict], store: CaseStore, cfg: RunConfig):
+    """fv_points / slack rows and traces of the finished FE cases.
+
+    Returns ``(fv_rows, slack_rows, traces, info)``; ``traces[level]`` lists
+    ``(load_fraction, DataFrame)`` of the load clamps, ``info[level]`` holds
+    ``P_iso_kPa`` and, for the bundle, the FE area fractions by type.
+    """
+    from homogenize.tables import fv_point_row, slack_row
+    fv, slack, traces, info = [], [], {}, {}
+    for c in cases:
+        if not store.done(c):
+            continue
+        df, meta = store.load(c)
+        a = meta["attrs"]
+        P_iso = float(a["P_iso_kPa"])
+        lev = c["level"]
+        info.setdefault(lev, {"P_iso_kPa": P_iso, "area_um2": a.get("area_um2"),
+                              "n_elements": a.get("n_elements"), "n_nodes": a.get("n_nodes")})
+        info[lev].update({k: v for k, v in a.items() if k.startswith("area_fraction[")})
+        pr = c["protocol"]
+        if c["kind"] == "load_clamp":
+            r = clamp_velocity(df, P_iso, cfg.clamp_window)
+            fv.append(fv_point_row(lev, "fe", pr["load_fraction"], r, P_iso))
+            traces.setdefault(lev, []).append((pr["load_fraction"], df))
+        elif c["kind"] == "slack_test":
+            r = slack_recovery(df, P_iso, cfg.slack_threshold, f"{lev}/fe slack dL = {pr['dL_fraction']:g}")
+            if r is None:
+                continue
+            slack.append(slack_row(lev, "fe", pr["dL_fraction"], r, P_iso))
+    return fv, slack, traces, info
+
+
+def bundle_mesh_of(cfg: RunConfig, ps):
+    """The FE bundle mesh (cheap: section + pixel mesh) and its section."""
+    from fullfem.bundle_mesh import bundle_mesh
+    sec = load_section(cfg, ps)
+    return bundle_mesh(sec, **cfg.bundle_mesh), sec
+
+
+def validate_inputs(cfg: RunConfig, ps, fe: bool = True):
+    """Everything that can fail before the long work: the section and its meshes."""
+    from fullfem.bundle_mesh import MeshResolutionError
+    from fullfem.section import SectionError
+    from .config import ConfigError
+    try:
+        bm, sec = bundle_mesh_of(cfg, ps)
+    except MeshResolutionError as e:
+        raise ConfigError(f"bundle.mesh: {e}") from None
+    except SectionError as e:
+        raise ConfigError(f"bundle section: {e}") from None
+    if fe:
+        from fullfem.meshgen import cylinder_mesh
+        try:
+            cylinder_mesh(cfg.diameter_um, **cfg.fibre_mesh)
+        except (ValueError, TypeError) as e:
+            raise ConfigError(f"fibre.mesh: {e}") from None
+    return bm, sec
+
+
+def file_digest(path) -> str:
+    return sha256_file(path)
+
+
+def nan_to_none(x):
+    return None if isinstance(x, float) and math.isnan(x) else x
+
+
+def mean_or_nan(xs):
+    xs = [x for x in xs if x is not None and np.isfinite(x)]
+    return float(np.mean(xs)) if xs else math.nan

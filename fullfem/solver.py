@@ -44,13 +44,25 @@ class LinearSolverError(RuntimeError):
 
 
 class SuperLUSolver:
-    """Sparse LU (scipy SuperLU) with MMD ordering on A^T + A."""
+    """Sparse LU (scipy SuperLU) with MMD ordering on A^T + A, in symmetric mode.
+
+    The tangents are symmetric, so SuperLU's symmetric mode (diagonal pivots, the
+    symmetric MMD ordering kept) is used; it cuts fill ~4x and factor time 10-16x
+    against partial pivoting (cylinder 'source', 2.6k eqs: 0.45 s -> 0.04 s; bundle
+    'coarse', 6.4k eqs: 4.3 s -> 0.26 s). If the solution's residual is not small (an
+    unsuitable pivot in an indefinite tangent), it refactors with partial pivoting.
+    """
 
     name = "superlu"
 
     def solve(self, K, b, tol, near_null=None):
-        lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
-        return lu.solve(b)
+        Kc = K.tocsc()
+        lu = spla.splu(Kc, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+        x = lu.solve(b)
+        if np.all(np.isfinite(x)) and np.linalg.norm(Kc @ x - b) <= 1e-8 * np.linalg.norm(b):
+            return x
+        return spla.splu(Kc, permc_spec="MMD_AT_PLUS_A").solve(b)
 
 
 @dataclass

@@ -1,0 +1,200 @@
+"""Bundle FE benchmark: load clamps and a force-velocity curve at a given mesh resolution.
+
+Each configuration runs in its own subprocess so that its peak resident memory
+(``resource.getrusage(RUSAGE_SELF).ru_maxrss``, which counts numpy/scipy/SuperLU
+allocations, unlike tracemalloc) is its own. Per configuration: mesh build, the
+isometric steady state (computed once, reused by every clamp of the curve), then
+one load clamp per load, each timed; plus a single-factorisation timing of the
+isometric tangent with each direct solver.
+
+Usage::
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bundle_bench.py                 # source mesh, full run
+    python benchmarks/bundle_bench.py --preset coarse --loads 0.3 --solvers lu_reuse
+
+Targets (issue 4, 2 cores): one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min,
+peak memory <= 2 GB. Output: ``benchmarks/out/bundle_bench.json``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+CURVE_LOADS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+
+
+def peak_rss_mb() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss      # kB on Linux
+    return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
+
+
+def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: float, factor_timing: bool,
+               time_budget_s: float, progress_file: str | None = None) -> dict:
+    """One configuration in this process (called in the subprocess).
+
+    After every phase the results so far are written to ``progress_file`` (JSON), so a
+    configuration killed at its time limit still reports what it measured.
+    """
+    import numpy as np
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from fullfem.bundle import bundle_specimen
+    from fullfem.protocols import ProtocolError, StepControl
+
+    out = {"preset": preset, "solver": solver, "duration_s": duration_s, "dt_max_s": dt_max_s}
+
+    def save():
+        out["peak_rss_mb"] = peak_rss_mb()
+        out["t_elapsed_s"] = time.perf_counter() - t0
+        if progress_file:
+            Path(progress_file).write_text(json.dumps(out))
+
+    t0 = time.perf_counter()
+    spec = bundle_specimen(preset=preset, linear_solver=solver)
+    out.update(n_hexes=spec.mesh.n_elements, n_nodes=spec.mesh.n_nodes, n_eq=int(spec.problem.dofs.n_eq),
+               t_build_s=time.perf_counter() - t0)
+    steps = out.setdefault("steps_log", [])           # every Newton step: phase, dt, iterations, wall s
+    step0 = spec.problem.step
+    phase = ["isometric"]
+
+    def logged_step(dt, *a, **kw):
+        ts = time.perf_counter()
+        try:
+            r = step0(dt, *a, **kw)
+        except Exception:
+            steps.append([phase[0], dt, -1, time.perf_counter() - ts])
+            raise
+        steps.append([phase[0], dt, r.record.iterations, time.perf_counter() - ts])
+        if len(steps) % 5 == 0:
+            save()
+        return r
+
+    spec.problem.step = logged_step
+    save()
+    if factor_timing:
+        p = spec.problem
+        p.set_ce_state(spec.lm_iso[:, None])
+        free, presc, ff, fp, B = p._free_partition()
+        _, data, _ = p.assemble(p.U, 1e-3, p._activation(1.0))
+        K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)).tocsc()
+        ft = {}
+        for name, kw in (("superlu_sym", dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=1e-3,
+                                              options=dict(SymmetricMode=True))),
+                         ("superlu", dict(permc_spec="MMD_AT_PLUS_A"))):
+            if name == "superlu" and K.shape[0] > 30000:
+                ft[name] = "skipped (> 30k equations: minutes and several GB, see coarse figures)"
+                continue
+            ta = time.perf_counter()
+            lu = spla.splu(K, **kw)
+            ft[name] = {"t_factor_s": time.perf_counter() - ta, "lu_nnz": int(lu.nnz)}
+            del lu
+        out["factorisation"] = ft
+        out["peak_rss_after_factor_mb"] = peak_rss_mb()
+        del K, data
+        save()
+    t = time.perf_counter()
+    P_iso = spec.isometric_state()
+    out.update(P_iso_kPa=P_iso, P_iso_1d_kPa=spec.P_iso_1d_kPa, t_isometric_s=time.perf_counter() - t)
+    clamps = out.setdefault("clamps", [])
+    save()
+    t_curve = time.perf_counter()
+    for load in loads:
+        if clamps and time.perf_counter() - t0 > time_budget_s:      # the first clamp always runs
+            clamps.append({"load_fraction": load, "skipped": "time budget"})
+            continue
+        t = time.perf_counter()
+        phase[0] = f"clamp {load}"
+        try:
+            df = spec.load_clamp(load, duration_s=duration_s, ctrl=StepControl(dt_max_s=dt_max_s))
+            err = None
+        except ProtocolError as e:
+            df, err = e.partial, str(e)
+        tt = time.perf_counter() - t
+        L = df.length_L0.to_numpy()
+        tm = df.time_s.to_numpy()
+        m = tm >= 0.4 * duration_s
+        V = float(-np.polyfit(tm[m], L[m], 1)[0]) if m.sum() >= 2 else float("nan")
+        ls = spec.problem.linear_solver
+        clamps.append({"load_fraction": load, "t_wall_s": tt, "steps": int(len(df) - 1),
+                       "newton_iterations": int(df.newton_iterations.sum()),
+                       "V_L0_per_s_late_window": V, "error": err,
+                       "n_factor_total": getattr(ls, "n_factor", None), "n_krylov_total": getattr(ls, "n_krylov", None)})
+        print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, V={V:.4f}", file=sys.stderr, flush=True)
+        save()
+    done = [c for c in clamps if "t_wall_s" in c]
+    out["t_curve_s"] = time.perf_counter() - t_curve
+    out["t_curve_incl_isometric_s"] = out["t_curve_s"] + out["t_isometric_s"]
+    out["t_clamp_mean_s"] = float(np.mean([c["t_wall_s"] for c in done])) if done else None
+    out["t_total_s"] = time.perf_counter() - t0
+    save()
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="source", help="bundle mesh preset (coarse, medium, source)")
+    ap.add_argument("--solver", default="lu_reuse", help="linear solver of the force-velocity curve")
+    ap.add_argument("--loads", default=",".join(map(str, CURVE_LOADS)), help="curve loads, fractions of P_iso")
+    ap.add_argument("--solvers", default="amg,superlu_sym",
+                    help="solvers compared on one clamp (p = --compare-load); '' for none")
+    ap.add_argument("--compare-load", type=float, default=0.3)
+    ap.add_argument("--duration", type=float, default=0.1, help="clamp duration, s")
+    ap.add_argument("--compare-duration", type=float, default=0.02, help="clamp duration of the solver comparison, s")
+    ap.add_argument("--dt-max", type=float, default=2e-3, help="StepControl.dt_max_s of the clamps")
+    ap.add_argument("--budget", type=float, default=600.0,
+                    help="time budget of the curve, s (no new clamp after it; killed 120 s later)")
+    ap.add_argument("--compare-budget", type=float, default=300.0, help="time budget of each solver comparison, s")
+    ap.add_argument("--out", default=str(HERE / "out" / "bundle_bench.json"))
+    ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a._child:
+        cfg = json.loads(a._child)
+        print(json.dumps(run_config(**cfg)))
+        return 0
+    configs = [dict(preset=a.preset, solver=a.solver, loads=[float(x) for x in a.loads.split(",") if x],
+                    duration_s=a.duration, dt_max_s=a.dt_max, factor_timing=True, time_budget_s=a.budget)]
+    for s in [s for s in a.solvers.split(",") if s and s != a.solver]:
+        configs.append(dict(preset=a.preset, solver=s, loads=[a.compare_load], duration_s=a.compare_duration,
+                            dt_max_s=a.dt_max, factor_timing=False, time_budget_s=a.compare_budget))
+    results = []
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")}
+    for i, cfg in enumerate(configs):
+        t = time.perf_counter()
+        cfg["progress_file"] = str(Path(a.out).with_suffix(f".part{i}.json"))
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            r = subprocess.run([sys.executable, __file__, "--_child", json.dumps(cfg)], capture_output=True,
+                               text=True, env=env, timeout=cfg["time_budget_s"] + 120)
+            res = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else {
+                **cfg, "error": r.stderr[-2000:]}
+        except subprocess.TimeoutExpired:
+            res = {**cfg, "error": f"timeout after {cfg['time_budget_s'] + 120:.0f} s (partial results)"}
+        pf = Path(cfg["progress_file"])
+        if "clamps" not in res and pf.is_file():
+            res = {**json.loads(pf.read_text()), **res}
+        pf.unlink(missing_ok=True)
+        res["t_subprocess_s"] = time.perf_counter() - t
+        results.append(res)
+        print(json.dumps({k: v for k, v in res.items() if k not in ("clamps", "steps_log")}), flush=True)
+    doc = {"benchmark": "bundle_bench", "python": platform.python_version(), "machine": platform.machine(),
+           "cpus": os.cpu_count(), "OPENBLAS_NUM_THREADS": env["OPENBLAS_NUM_THREADS"],
+           "targets": {"one_clamp_s": 60, "curve_s": 300, "peak_memory_mb": 2048}, "results": results}
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(doc, indent=2))
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,301 @@
+"""The 19-fibre bundle as a 3D specimen, and its lumped multi-Hill surrogate (SPEC 4-5).
+
+:func:`bundle_specimen` turns a segmented cross-section (default: the shipped
+synthetic one) into a :class:`BundleSpecimen`, a :class:`fullfem.protocols.Specimen`
+whose elements carry their fibre's own Hill parameters. The protocols (isometric,
+load clamp, isovelocity, slack test) are the Specimen's; all fibres are maximally
+activated and their axis is z. Each protocol DataFrame has, per fibre id,
+``stress_kPa[<id>]``: the fibre's share of the grip force over its own undeformed
+mesh area (its mean axial nominal stress at the grip). VTU output (``vtu_dir=``)
+carries the cell data ``fibre_id``, ``fibre_type`` (index into
+``specimen.type_names``) and ``fibre_param_set`` (index into ``specimen.fibre_params``).
+
+Parameter sets: a section gives every fibre its own :class:`FibreParams` (its type's,
+with the table's per-fibre overrides). Fibres sharing one parameter set share one
+material index of the FE problem; the sets are ordered by type (``section.types``)
+and then by the smallest fibre id using them, so without overrides the parameter-set
+index equals the type index.
+
+:func:`bundle_surrogate` builds the matching :class:`surrogate.bundle.HillBundle`:
+one unit per fibre (named by fibre id, so its ``stress_kPa[<id>]`` columns line up
+with the FE ones) or one per parameter set, with area fractions from the FE mesh
+areas (not the image's pixel areas).
+
+Examples
+--------
+>>> spec = bundle_specimen(preset="coarse")
+>>> spec.mesh.n_elements, len(spec.fibre_ids), spec.type_names
+(2128, 19, ('fast', 'slow'))
+>>> round(sum(spec.area_fraction_by_type().values()), 12)
+1.0
+>>> hb = bundle_surrogate(spec)
+>>> len(hb.units), hb.names[:3]
+(19, ('1', '2', '3'))
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from surrogate.bundle import HillBundle
+from surrogate.params import FibreParams
+
+from .bundle_mesh import BUNDLE_PRESETS, BundleMesh, bundle_mesh
+from .mesh import Mesh
+from .protocols import Specimen
+from .section import Section, load_synthetic_section
+
+__all__ = ["BundleSpecimen", "ReusedLUSolver", "SymmetricSuperLU", "bundle_specimen", "bundle_surrogate", "parameter_sets"]
+
+
+class SymmetricSuperLU:
+    """SuperLU for the (symmetric) FE tangent: MMD ordering on A^T + A kept by
+    ``SymmetricMode`` with a small diagonal pivot threshold.
+
+    scipy's default threshold partial pivoting (``diag_pivot_thresh = 1``) throws
+    the fill-reducing ordering away: on the coarse bundle (7,905 free equations) it
+    factors in 5.6 s with 10.9 M non-zeros, this in 0.4-0.6 s with 4.1 M. Rows whose
+    diagonal is below ``diag_pivot_thresh`` times the column maximum are still pivoted.
+    Pass ``linear_solver="superlu_sym"`` (or an instance) to :func:`bundle_specimen`.
+    """
+
+    name = "superlu_sym"
+
+    def __init__(self, diag_pivot_thresh: float = 1e-3):
+        self.diag_pivot_thresh = float(diag_pivot_thresh)
+
+    def solve(self, K, b, tol, near_null=None):
+        import scipy.sparse.linalg as spla
+        lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=self.diag_pivot_thresh,
+                       options=dict(SymmetricMode=True))
+        return lu.solve(b)
+
+
+class ReusedLUSolver:
+    """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
+
+    Between load steps of a protocol the tangent changes little, so the LU of an
+    earlier tangent (:class:`SymmetricSuperLU`) is an excellent preconditioner: a
+    solve then costs a few triangular solves instead of a factorisation. When GMRES
+    does not reach Newton's tolerance ``tol`` within ``max_krylov`` iterations (or
+    the size changes) the current tangent is factored and solved directly.
+    ``n_factor`` and ``n_krylov`` count the two kinds of solve.
+    """
+
+    name = "lu_reuse"
+
+    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
+        self.max_krylov = int(max_krylov)
+        self._lu_solver = SymmetricSuperLU(diag_pivot_thresh)
+        self._lu = None
+        self._n = -1
+        self.n_factor = 0
+        self.n_krylov = 0
+        self.last_iterations = 0
+
+    def _factor(self, K):
+        import scipy.sparse.linalg as spla
+        t = self._lu_solver.diag_pivot_thresh
+        self._lu = None                          # free the old factors first (peak memory)
+        self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=t,
+                             options=dict(SymmetricMode=True))
+        self._n = K.shape[0]
+        self.n_factor += 1
+
+    def _krylov(self, K, b, tol):
+        """Right-preconditioned GMRES (K M^-1 y = b, x = M^-1 y, so it sees the true
+        residual) from x0 = M^-1 b; returns (x, converged)."""
+        import scipy.sparse.linalg as spla
+        n, lu = K.shape[0], self._lu
+        op = spla.LinearOperator((n, n), matvec=lambda y: K @ lu.solve(y), dtype=float)
+        its = [0]
+        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=self.max_krylov, maxiter=1,
+                             callback=lambda r: its.__setitem__(0, its[0] + 1), callback_type="pr_norm")
+        x = lu.solve(y)
+        self.last_iterations = its[0]
+        ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
+        return x, ok
+
+    def solve(self, K, b, tol, near_null=None):
+        n = K.shape[0]
+        if not np.linalg.norm(b) > 0.0:
+            return np.zeros(n)
+        tol = max(float(tol), 1e-14)
+        if self._lu is not None and self._n == n:
+            x, ok = self._krylov(K, b, tol)
+            if ok:
+                self.n_krylov += 1
+                return x
+        self._factor(K)
+        # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed
+        x, ok = self._krylov(K, b, tol)
+        return x
+
+
+def _linear_solver(name):
+    if name == "superlu_sym":
+        return SymmetricSuperLU()
+    if name == "lu_reuse":
+        return ReusedLUSolver()
+    return name
+
+
+def parameter_sets(section: Section) -> tuple[list[FibreParams], dict]:
+    """Distinct fibre parameter sets of a section and the set index of every fibre.
+
+    Ordered by type (``section.types``), then by the smallest fibre id using the set.
+
+    Returns ``(params, set_of)`` with ``set_of[fibre_id] = index into params``.
+
+    >>> s = load_synthetic_section()
+    >>> ps, set_of = parameter_sets(s)
+    >>> [p.name for p in ps], set_of[1], set_of[2]
+    (['fast', 'slow'], 1, 0)
+    """
+    order = sorted((int(f) for f in section.fibre_ids), key=lambda f: (section.type_index(f), f))
+    params: list[FibreParams] = []
+    set_of: dict[int, int] = {}
+    for fid in order:
+        p = section.fibre_params[fid]
+        key = (section.fibre_types[fid], tuple(p.packed()), p.S_per_s)
+        for i, q in enumerate(params):
+            if (q.name, tuple(q.packed()), q.S_per_s) == key:
+                set_of[fid] = i
+                break
+        else:
+            set_of[fid] = len(params)
+            params.append(p)
+    return params, set_of
+
+
+class BundleSpecimen(Specimen):
+    """A :class:`Specimen` built from a bundle cross-section (see :func:`bundle_specimen`).
+
+    Extra attributes
+    ----------------
+    section : the :class:`Section`
+    bundle_mesh : the :class:`fullfem.bundle_mesh.BundleMesh`
+    type_names : fibre type names (index = mesh ``fibre_type``)
+    fibre_ids : (f,) sorted fibre ids (= ``group_ids``)
+    fibre_type_of, fibre_set_of : fibre id -> type name / parameter-set index
+    fibre_area_um2 : (f,) FE mesh area per fibre (element volume / L0), aligned with fibre_ids
+    """
+
+    def __init__(self, section: Section, bmesh: BundleMesh, matrix=None, linear_solver="auto",
+                 name="bundle"):
+        params, set_of = parameter_sets(section)
+        type_of_id = np.zeros(int(bmesh.fibre_ids.max()) + 1, np.int64)
+        set_of_id = np.zeros_like(type_of_id)
+        for fid in bmesh.fibre_ids.tolist():
+            type_of_id[fid] = section.type_index(fid)
+            set_of_id[fid] = set_of[fid]
+        mesh = Mesh(bmesh.nodes_um, bmesh.hexes, fibre_id=bmesh.fibre_id,
+                    fibre_type=type_of_id[bmesh.fibre_id], fibre_param_set=set_of_id[bmesh.fibre_id])
+        super().__init__(mesh, params, fibre_of=set_of_id[bmesh.fibre_id], group_of=bmesh.fibre_id,
+                         matrix=matrix, linear_solver=linear_solver, name=name)
+        self.section = section
+        self.bundle_mesh = bmesh
+        self.type_names = tuple(section.types)
+        self.fibre_ids = self.group_ids.copy()
+        self.fibre_type_of = {int(f): section.fibre_types[int(f)] for f in self.fibre_ids}
+        self.fibre_set_of = {int(f): set_of[int(f)] for f in self.fibre_ids}
+        self.fibre_area_um2 = self.group_area_um2.copy()
+
+    def summary(self) -> pd.DataFrame:
+        """One row per fibre: ``fibre_id, fibre_type, param_set, area_um2`` (FE mesh),
+        ``section_area_um2`` (image), ``area_fraction`` (of the mesh area), and the
+        fibre's 1D isometric stress ``P_iso_1d_kPa``."""
+        from surrogate import hill
+        p_iso = [hill.isometric_equilibrium(p.packed())[1] for p in self.fibre_params]
+        rows = []
+        for fid, a in zip(self.fibre_ids.tolist(), self.fibre_area_um2.tolist()):
+            k = self.fibre_set_of[fid]
+            rows.append({"fibre_id": fid, "fibre_type": self.fibre_type_of[fid], "param_set": k,
+                         "area_um2": a, "section_area_um2": float(self.section.area_um2[fid]),
+                         "area_fraction": a / self.area_um2, "P_iso_1d_kPa": p_iso[k]})
+        return pd.DataFrame(rows)
+
+    def area_fraction_by_type(self) -> dict:
+        """FE mesh area fraction of each fibre type name."""
+        s = self.summary()
+        return {t: float(s.loc[s.fibre_type == t, "area_fraction"].sum()) for t in self.type_names}
+
+    def fibre_ids_of_type(self, fibre_type: str) -> list[int]:
+        return [f for f in self.fibre_ids.tolist() if self.fibre_type_of[f] == fibre_type]
+
+    def __repr__(self) -> str:
+        fr = ", ".join(f"{t} {100 * v:.1f} %" for t, v in self.area_fraction_by_type().items())
+        return (f"BundleSpecimen({self.name}: {len(self.fibre_ids)} fibres, {self.mesh.n_elements} hexes,"
+                f" {self.mesh.n_nodes} nodes, area {self.area_um2:.1f} um^2, {fr})")
+
+
+def bundle_specimen(section: Section | None = None, preset: str = "coarse", params=None, matrix=None,
+                    linear_solver: str = "auto", **mesh_kw) -> BundleSpecimen:
+    """The bundle of ``section`` as a :class:`BundleSpecimen` (clamped at z = 0, rigid grip at z = L0).
+
+    Parameters
+    ----------
+    section : segmented cross-section (default: :func:`load_synthetic_section`)
+    preset : mesh resolution, a key of :data:`fullfem.bundle_mesh.BUNDLE_PRESETS`
+        (coarse 2,128 hexes; medium 8,844; source 24,500)
+    params : :class:`surrogate.params.ParameterSet` for the default synthetic section;
+        a given section already carries its parameters (pass them to ``load_section``)
+    matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
+    linear_solver : 'auto' | 'superlu' | 'amg' | 'pardiso' (:mod:`fullfem.solver`), 'superlu_sym'
+        (:class:`SymmetricSuperLU`, much faster than 'superlu' here), 'lu_reuse'
+        (:class:`ReusedLUSolver`, fewer factorisations) or a solver object
+    **mesh_kw : override the preset's :func:`fullfem.bundle_mesh.bundle_mesh` arguments
+        (``mesh_pixel_um``, ``n_axial``, ``length_um``, ``smooth_iterations``)
+    """
+    if section is None:
+        section = load_synthetic_section(params)
+    elif params is not None:
+        raise ValueError("bundle_specimen: a given section already carries its fibre parameters;"
+                         " pass params to load_section / load_synthetic_section instead")
+    if preset not in BUNDLE_PRESETS:
+        raise ValueError(f"bundle_specimen: unknown preset '{preset}'; known: {sorted(BUNDLE_PRESETS)}")
+    kw = {**BUNDLE_PRESETS[preset], **mesh_kw}
+    bm = bundle_mesh(section, **kw)
+    return BundleSpecimen(section, bm, matrix=matrix, linear_solver=_linear_solver(linear_solver),
+                          name=f"bundle {section.n_fibres} fibres {preset}")
+
+
+def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", section: Section | None = None,
+                     L0_um: float | None = None) -> HillBundle:
+    """The lumped multi-Hill bundle of the same fibres with the FE mesh's area fractions.
+
+    Parameters
+    ----------
+    specimen : a :class:`BundleSpecimen`, or a :class:`BundleMesh` (then ``section``
+        gives the parameters; default the synthetic section)
+    per : 'fibre' (one unit per fibre, named by its id) or 'type' (one unit per
+        parameter set, named by the type name, numbered if a type has several sets)
+    """
+    if isinstance(specimen, BundleSpecimen):
+        section = specimen.section
+        ids = specimen.fibre_ids.tolist()
+        areas = specimen.fibre_area_um2
+        L0 = specimen.L0_um
+    elif isinstance(specimen, BundleMesh):
+        section = load_synthetic_section() if section is None else section
+        ids = specimen.fibre_ids.tolist()
+        areas = specimen.fibre_area_um2
+        L0 = specimen.length_um
+    else:
+        raise TypeError(f"bundle_surrogate: expected a BundleSpecimen or BundleMesh, got {type(specimen).__name__}")
+    L0 = L0 if L0_um is None else L0_um
+    params, set_of = parameter_sets(section)
+    areas = np.asarray(areas, float)
+    total = float(areas.sum())
+    if per == "fibre":
+        units = [params[set_of[f]] for f in ids]
+        return HillBundle(units, areas / total, names=[str(f) for f in ids], L0_um=L0, area_um2=total)
+    if per == "type":
+        a = np.zeros(len(params))
+        for f, ar in zip(ids, areas):
+            a[set_of[f]] += ar
+        keep = np.flatnonzero(a > 0)
+        base = [params[k].name for k in keep]
+        names = [f"{n}{i}" if base.count(n) > 1 else n for i, n in zip(keep, base)]
+        return HillBundle([params[k] for k in keep], a[keep] / total, names=names, L0_um=L0, area_um2=total)
+    raise ValueError(f"bundle_surrogate: per = {per!r}, expected 'fibre' or 'type'")

@@ -30,13 +30,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
 from .bundle import HillBundle
-from .params import FibreParams, MatrixParams, ParameterError, ParameterSet, load_parameter_set
+from .params import FibreParams, MatrixParams, ParameterError, ParameterSet, load_parameter_set, read_toml
 
 __all__ = ["BundleModel", "write_parameter_file", "write_bundle_file", "load_bundle_model"]
 
@@ -143,12 +142,7 @@ def write_bundle_file(path, params_file, fractions: Mapping[str, float], equival
 def load_bundle_model(path) -> BundleModel:
     """Load a bundle file (see :func:`write_bundle_file`) with strict validation."""
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"bundle file not found: {path}")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ParameterError(f"{path}: not valid TOML: {e}") from None
+    doc = read_toml(path, "bundle file")
     unknown = set(doc) - {"bundle", "info"}
     if unknown or "bundle" not in doc:
         raise ParameterError(f"{path}: needs a [bundle] table (and optionally [info]); "

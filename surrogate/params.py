@@ -213,16 +213,21 @@ def parameter_set_from_dict(doc: Mapping, source: str = "") -> ParameterSet:
     return ParameterSet(MappingProxyType(fibres), matrix, MappingProxyType(slack), str(source))
 
 
+def read_toml(path: str | Path, what: str = "parameter file") -> dict:
+    """Parse a TOML file; a missing file or bad syntax raises :class:`ParameterError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError(f"{what} not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ParameterError(f"{path}: not valid TOML: {e}") from None
+
+
 def load_parameter_set(path: str | Path | None = None) -> ParameterSet:
     """Load and validate a parameter file (default: the shipped ``data/fibre_params.toml``)."""
     path = Path(path) if path is not None else DEFAULT_PARAMS_FILE
-    if not path.is_file():
-        raise ParameterError(f"parameter file not found: {path}")
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise ParameterError(f"{path}: not valid TOML: {e}") from None
-    return parameter_set_from_dict(doc, str(path))
+    return parameter_set_from_dict(read_toml(path), str(path))
 
 
 def load_fibre_params(path: str | Path | None = None) -> Mapping[str, FibreParams]:

@@ -29,6 +29,18 @@ def run(X, conn, u, mat, fibre, act, dt, lm, n0, want_K=True):
     return fe[0].copy(), Ke[0].copy(), lmn[0].copy(), gp[0].copy()
 
 
+def fd_tangent(residual, u, conn, h=1e-6):
+    """Central-difference (24, 24) tangent of an element residual function of u."""
+    Kfd = np.zeros((24, 24))
+    for j in range(24):
+        a, i = divmod(j, 3)
+        up, um = u.copy(), u.copy()
+        up[conn[0, a], i] += h
+        um[conn[0, a], i] -= h
+        Kfd[:, j] = (residual(up) - residual(um)) / (2 * h)
+    return Kfd
+
+
 MATERIALS = {"spec": spec_matrix(), "mooney-rivlin": mooney_rivlin(1.25, 0.4, 1000.0),
              "neo-hookean": neo_hookean(2.5, 1000.0 - 5.0 / 3.0)}
 
@@ -48,15 +60,7 @@ def test_tangent_matches_central_differences(law, fibre, act, dt):
     if fibre and act > 0:
         assert (gp[:, 2] > 50.0).all()                           # active stress present
         assert not np.allclose(lmn, lm[0])                       # trial CE state moved
-    h = 1e-6
-    Kfd = np.zeros((24, 24))
-    for j in range(24):
-        a, i = divmod(j, 3)
-        up, um = u.copy(), u.copy()
-        up[conn[0, a], i] += h
-        um[conn[0, a], i] -= h
-        Kfd[:, j] = (run(X, conn, up, mat, fibre, act, dt, lm, n0, False)[0]
-                     - run(X, conn, um, mat, fibre, act, dt, lm, n0, False)[0]) / (2 * h)
+    Kfd = fd_tangent(lambda v: run(X, conn, v, mat, fibre, act, dt, lm, n0, False)[0], u, conn)
     scale = np.abs(Ke).max()
     assert np.abs(Ke - Kfd).max() <= 1e-6 * scale
     assert np.abs(Ke - Ke.T).max() <= 1e-12 * scale
@@ -99,13 +103,6 @@ def test_full_fibre_stretch_tangent_matches_central_differences(act, dt):
     # lambda_f is |F n0| at every Gauss point: differs from the isochoric one where J != 1
     fe_iso = run(X, conn, u, mat, True, act, dt, lm, n0)[3]
     assert not np.allclose(gp[:, 1], fe_iso[:, 1])
-    h = 1e-6
-    Kfd = np.zeros((24, 24))
-    for j in range(24):
-        a, i = divmod(j, 3)
-        up, um = u.copy(), u.copy()
-        up[conn[0, a], i] += h
-        um[conn[0, a], i] -= h
-        Kfd[:, j] = (run2(up, False)[0] - run2(um, False)[0]) / (2 * h)
+    Kfd = fd_tangent(lambda v: run2(v, False)[0], u, conn)
     assert np.abs(Kfd - Ke).max() <= 1e-6 * np.abs(Ke).max()
     assert np.abs(Ke - Ke.T).max() <= 1e-10 * np.abs(Ke).max()

@@ -45,99 +45,7 @@ from .mesh import Mesh
 from .protocols import Specimen
 from .section import Section, load_synthetic_section
 
-__all__ = ["BundleSpecimen", "ReusedLUSolver", "SymmetricSuperLU", "bundle_specimen", "bundle_surrogate", "parameter_sets"]
-
-
-class SymmetricSuperLU:
-    """SuperLU for the (symmetric) FE tangent: MMD ordering on A^T + A kept by
-    ``SymmetricMode`` with a small diagonal pivot threshold.
-
-    scipy's default threshold partial pivoting (``diag_pivot_thresh = 1``) throws
-    the fill-reducing ordering away: on the coarse bundle (7,905 free equations) it
-    factors in 5.6 s with 10.9 M non-zeros, this in 0.4-0.6 s with 4.1 M. Rows whose
-    diagonal is below ``diag_pivot_thresh`` times the column maximum are still pivoted.
-    Pass ``linear_solver="superlu_sym"`` (or an instance) to :func:`bundle_specimen`.
-    """
-
-    name = "superlu_sym"
-
-    def __init__(self, diag_pivot_thresh: float = 1e-3):
-        self.diag_pivot_thresh = float(diag_pivot_thresh)
-
-    def solve(self, K, b, tol, near_null=None):
-        import scipy.sparse.linalg as spla
-        lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=self.diag_pivot_thresh,
-                       options=dict(SymmetricMode=True))
-        return lu.solve(b)
-
-
-class ReusedLUSolver:
-    """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
-
-    Between load steps of a protocol the tangent changes little, so the LU of an
-    earlier tangent (:class:`SymmetricSuperLU`) is an excellent preconditioner: a
-    solve then costs a few triangular solves instead of a factorisation. When GMRES
-    does not reach Newton's tolerance ``tol`` within ``max_krylov`` iterations (or
-    the size changes) the current tangent is factored and solved directly.
-    ``n_factor`` and ``n_krylov`` count the two kinds of solve.
-    """
-
-    name = "lu_reuse"
-
-    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
-        self.max_krylov = int(max_krylov)
-        self._lu_solver = SymmetricSuperLU(diag_pivot_thresh)
-        self._lu = None
-        self._n = -1
-        self.n_factor = 0
-        self.n_krylov = 0
-        self.last_iterations = 0
-
-    def _factor(self, K):
-        import scipy.sparse.linalg as spla
-        t = self._lu_solver.diag_pivot_thresh
-        self._lu = None                          # free the old factors first (peak memory)
-        self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=t,
-                             options=dict(SymmetricMode=True))
-        self._n = K.shape[0]
-        self.n_factor += 1
-
-    def _krylov(self, K, b, tol):
-        """Right-preconditioned GMRES (K M^-1 y = b, x = M^-1 y, so it sees the true
-        residual) from x0 = M^-1 b; returns (x, converged)."""
-        import scipy.sparse.linalg as spla
-        n, lu = K.shape[0], self._lu
-        op = spla.LinearOperator((n, n), matvec=lambda y: K @ lu.solve(y), dtype=float)
-        its = [0]
-        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=self.max_krylov, maxiter=1,
-                             callback=lambda r: its.__setitem__(0, its[0] + 1), callback_type="pr_norm")
-        x = lu.solve(y)
-        self.last_iterations = its[0]
-        ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
-        return x, ok
-
-    def solve(self, K, b, tol, near_null=None):
-        n = K.shape[0]
-        if not np.linalg.norm(b) > 0.0:
-            return np.zeros(n)
-        tol = max(float(tol), 1e-14)
-        if self._lu is not None and self._n == n:
-            x, ok = self._krylov(K, b, tol)
-            if ok:
-                self.n_krylov += 1
-                return x
-        self._factor(K)
-        # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed
-        x, ok = self._krylov(K, b, tol)
-        return x
-
-
-def _linear_solver(name):
-    if name == "superlu_sym":
-        return SymmetricSuperLU()
-    if name == "lu_reuse":
-        return ReusedLUSolver()
-    return name
+__all__ = ["BundleSpecimen", "bundle_specimen", "bundle_surrogate", "parameter_sets"]
 
 
 def parameter_sets(section: Section) -> tuple[list[FibreParams], dict]:
@@ -241,9 +149,8 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
     params : :class:`surrogate.params.ParameterSet` for the default synthetic section;
         a given section already carries its parameters (pass them to ``load_section``)
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
-    linear_solver : 'auto' | 'superlu' | 'amg' | 'pardiso' (:mod:`fullfem.solver`), 'superlu_sym'
-        (:class:`SymmetricSuperLU`, much faster than 'superlu' here), 'lu_reuse'
-        (:class:`ReusedLUSolver`, fewer factorisations) or a solver object
+    linear_solver : 'auto' | 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' (:mod:`fullfem.solver`;
+        'lu_reuse' reuses factorisations across Newton iterations and steps) or a solver object
     **mesh_kw : override the preset's :func:`fullfem.bundle_mesh.bundle_mesh` arguments
         (``mesh_pixel_um``, ``n_axial``, ``length_um``, ``smooth_iterations``)
     """
@@ -256,7 +163,7 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
         raise ValueError(f"bundle_specimen: unknown preset '{preset}'; known: {sorted(BUNDLE_PRESETS)}")
     kw = {**BUNDLE_PRESETS[preset], **mesh_kw}
     bm = bundle_mesh(section, **kw)
-    return BundleSpecimen(section, bm, matrix=matrix, linear_solver=_linear_solver(linear_solver),
+    return BundleSpecimen(section, bm, matrix=matrix, linear_solver=linear_solver,
                           name=f"bundle {section.n_fibres} fibres {preset}")
 
 

@@ -168,7 +168,16 @@ class Specimen:
             p.set_displacement(self.grip, 0.0)
             dt, F_old, t = 1e-3, None, 0.0
             while True:
-                p.step(dt, 1.0)
+                for cut in range(7):
+                    try:
+                        p.step(dt, 1.0)
+                        break
+                    except ConvergenceError as e:
+                        if cut == 6:
+                            raise ProtocolError(f"{self.name}: isometric state: step at t = {t:.6g} s"
+                                                f" failed after 6 cut-backs: {e}", pd.DataFrame(),
+                                                {"t_s": t}) from e
+                        dt /= 4.0
                 t += dt
                 F = p.reaction(self.grip)
                 if F_old is not None and abs(F - F_old) <= tol * abs(F) and dt >= 10.0:

@@ -2,7 +2,9 @@
 
 Linear solvers (``make_linear_solver(name)``):
 
-- ``superlu``: scipy ``splu`` with ``permc_spec="MMD_AT_PLUS_A"`` (direct).
+- ``superlu``: scipy ``splu`` with ``permc_spec="MMD_AT_PLUS_A"`` in symmetric mode (direct).
+- ``lu_reuse``: the last LU preconditions GMRES on later tangents; refactors when that
+  fails (fewer factorisations over a protocol).
 - ``amg``: pyamg smoothed aggregation with the six rigid-body modes as
   near-null space, as a preconditioner of CG; the CG tolerance follows the
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
@@ -28,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-AUTO_AMG_MIN_EQ = 12000
+AUTO_AMG_MIN_EQ = 40000
 
 
 class ConvergenceError(RuntimeError):
@@ -43,23 +45,29 @@ class LinearSolverError(RuntimeError):
     """A linear solver is unavailable or failed."""
 
 
+def symmetric_lu(K, diag_pivot_thresh: float = 0.0):
+    """SuperLU factors of a symmetric K: MMD on A^T + A kept by SymmetricMode (diagonal pivots
+    unless a diagonal is below ``diag_pivot_thresh`` times its column maximum)."""
+    return spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=diag_pivot_thresh,
+                     options={"SymmetricMode": True})
+
+
 class SuperLUSolver:
     """Sparse LU (scipy SuperLU) with MMD ordering on A^T + A, in symmetric mode.
 
     The tangents are symmetric, so SuperLU's symmetric mode (diagonal pivots, the
-    symmetric MMD ordering kept) is used; it cuts fill ~4x and factor time 10-16x
+    symmetric MMD ordering kept) is used; it cuts fill ~4x and factor time 10-25x
     against partial pivoting (cylinder 'source', 2.6k eqs: 0.45 s -> 0.04 s; bundle
-    'coarse', 6.4k eqs: 4.3 s -> 0.26 s). If the solution's residual is not small (an
-    unsuitable pivot in an indefinite tangent), it refactors with partial pivoting.
+    'coarse', 6.4k eqs: 4.3 s -> 0.26 s; bundle 'medium', 30k eqs: 115 s -> 4.6 s). If the
+    solution's residual is not small (an unsuitable pivot in an indefinite tangent),
+    it refactors with partial pivoting.
     """
 
     name = "superlu"
 
     def solve(self, K, b, tol, near_null=None):
         Kc = K.tocsc()
-        lu = spla.splu(Kc, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-        x = lu.solve(b)
+        x = symmetric_lu(Kc).solve(b)
         if np.all(np.isfinite(x)) and np.linalg.norm(Kc @ x - b) <= 1e-8 * np.linalg.norm(b):
             return x
         return spla.splu(Kc, permc_spec="MMD_AT_PLUS_A").solve(b)
@@ -190,10 +198,11 @@ class PardisoSolver:
 class AutoSolver:
     """superlu below ``AUTO_AMG_MIN_EQ`` free equations; above, pardiso if importable, else amg.
 
-    Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py), one solve
-    of a passive tangent: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
-    21k dofs (10x10x60) superlu 106 s, amg 7.9 s; 67k dofs (20x20x52) superlu > 17 min
-    and > 5 GB (stopped), amg 35 s. Near incompressibility slows SA-AMG (150-300 CG
+    Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py,
+    bundle_bench.py), one solve: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
+    with partial pivoting superlu took 106 s at 21k dofs and > 17 min, > 5 GB at 67k,
+    in symmetric mode 4.6 s at 30k (bundle 'medium') and 120 s, 3.2 GB at 81k (bundle
+    'source'), where amg takes ~6 s per Newton iteration at 1.0 GB. Near incompressibility slows SA-AMG (150-300 CG
     iterations) and active tangents can be indefinite (CG then falls back to FGMRES);
     superlu is exact and robust, so it is kept for the small systems.
     """
@@ -215,7 +224,64 @@ class AutoSolver:
         return self._big.solve(K, b, tol, near_null)
 
 
-LINEAR_SOLVERS = {"superlu": SuperLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}
+class ReusedLUSolver:
+    """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
+
+    Between load steps of a protocol the tangent changes little, so the LU of an
+    earlier tangent (:func:`symmetric_lu`) is an excellent preconditioner: a
+    solve then costs a few triangular solves instead of a factorisation. When GMRES
+    does not reach Newton's tolerance ``tol`` within ``max_krylov`` iterations (or
+    the size changes) the current tangent is factored and solved directly.
+    ``n_factor`` and ``n_krylov`` count the two kinds of solve.
+    """
+
+    name = "lu_reuse"
+
+    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
+        self.max_krylov = int(max_krylov)
+        self.diag_pivot_thresh = float(diag_pivot_thresh)
+        self._lu = None
+        self._n = -1
+        self.n_factor = 0
+        self.n_krylov = 0
+        self.last_iterations = 0
+
+    def _factor(self, K):
+        self._lu = None                          # free the old factors first (peak memory)
+        self._lu = symmetric_lu(K, self.diag_pivot_thresh)
+        self._n = K.shape[0]
+        self.n_factor += 1
+
+    def _krylov(self, K, b, tol):
+        """Right-preconditioned GMRES (K M^-1 y = b, x = M^-1 y, so it sees the true
+        residual) from x0 = M^-1 b; returns (x, converged)."""
+        n, lu = K.shape[0], self._lu
+        op = spla.LinearOperator((n, n), matvec=lambda y: K @ lu.solve(y), dtype=float)
+        its = [0]
+        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=self.max_krylov, maxiter=1,
+                             callback=lambda r: its.__setitem__(0, its[0] + 1), callback_type="pr_norm")
+        x = lu.solve(y)
+        self.last_iterations = its[0]
+        ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
+        return x, ok
+
+    def solve(self, K, b, tol, near_null=None):
+        n = K.shape[0]
+        if not np.linalg.norm(b) > 0.0:
+            return np.zeros(n)
+        tol = max(float(tol), 1e-14)
+        if self._lu is not None and self._n == n:
+            x, ok = self._krylov(K, b, tol)
+            if ok:
+                self.n_krylov += 1
+                return x
+        self._factor(K)
+        # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed
+        x, ok = self._krylov(K, b, tol)
+        return x
+
+
+LINEAR_SOLVERS = {"superlu": SuperLUSolver, "superlu_sym": SuperLUSolver, "lu_reuse": ReusedLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}
 DEFAULT_LINEAR_SOLVER = "auto"
 
 

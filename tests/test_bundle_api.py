@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fullfem.bundle import (ReusedLUSolver, SymmetricSuperLU, bundle_specimen, bundle_surrogate,
+from fullfem.solver import ReusedLUSolver, SuperLUSolver
+from fullfem.bundle import (bundle_specimen, bundle_surrogate,
                             parameter_sets)
 from fullfem.bundle_mesh import bundle_mesh, BUNDLE_PRESETS
 from fullfem.section import load_section, load_synthetic_section, SYNTHETIC_LABELS_FILE
@@ -94,7 +95,7 @@ def _spd(n=300, seed=1):
 
 def test_symmetric_superlu_solves():
     K, b = _spd()
-    x = SymmetricSuperLU().solve(K, b, 1e-10)
+    x = SuperLUSolver().solve(K, b, 1e-10)
     assert np.linalg.norm(K @ x - b) <= 1e-10 * np.linalg.norm(b)
 
 

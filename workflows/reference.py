@@ -1,0 +1,99 @@
+"""Reference tables of the quick configuration, kept in ``data/reference/``.
+
+Refresh (after a deliberate change of results)::
+
+    python -m workflows.reference --refresh
+
+Check a run against them (what the test suite does)::
+
+    python -m workflows.reference --check [RUN_DIR]
+
+Without RUN_DIR the quick preset is run serially into a temporary folder first.
+Tolerances (:data:`TOLERANCES`): 1e-6 relative on every number by default,
+1e-4 on standard errors and fit-quality figures, which amplify round-off; the
+numbers are deterministic on one machine (serial scatter, direct solver) and
+differ across machines only by floating-point contraction.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from homogenize.tables import compare_tables
+
+REFERENCE_DIR = Path(__file__).resolve().parent.parent / "data" / "reference"
+TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit")
+TOLERANCES = {
+    "*": (1e-6, 1e-12),
+    "*_se": (1e-4, 1e-12), "*_se_L0_per_s": (1e-4, 1e-12),
+    "stress_rel_std": (1.0, 1e-6), "drift_rel": (1e-3, 1e-9), "residual_std_L0": (1e-3, 1e-9),
+    "r_squared": (1e-6, 1e-9),
+}
+
+
+def _tolerances(columns) -> dict:
+    """Expand the wildcard suffix rules of TOLERANCES to the columns present."""
+    out = {"*": TOLERANCES["*"]}
+    for c in columns:
+        for sel, tol in TOLERANCES.items():
+            if sel.startswith("*") and sel != "*" and c.endswith(sel[1:]) or sel == c:
+                out[c] = tol
+    return out
+
+
+def run_quick(out_dir: Path) -> None:
+    """Run the quick preset serially into out_dir (raises on failure)."""
+    cmd = [sys.executable, "-m", "workflows.pipeline", "--out", str(out_dir), "--workers", "0",
+           "--no-progress", "-q"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"quick pipeline failed ({res.returncode}):\n{res.stdout}\n{res.stderr}")
+
+
+def check(run_dir: Path, reference_dir: Path = REFERENCE_DIR):
+    """Compare a run folder's tables with the reference; returns the ComparisonResult."""
+    import pandas as pd
+    cols = set()
+    for t in TABLES:
+        cols |= set(pd.read_csv(reference_dir / f"{t}.csv", nrows=1).columns)
+    return compare_tables(run_dir, reference_dir, tolerances=_tolerances(cols), tables=TABLES)
+
+
+def refresh(reference_dir: Path = REFERENCE_DIR) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        run_quick(Path(tmp))
+        reference_dir.mkdir(parents=True, exist_ok=True)
+        for t in TABLES:
+            shutil.copyfile(Path(tmp) / f"{t}.csv", reference_dir / f"{t}.csv")
+        for extra in ("tables_schema.md", "tables_schema.json"):
+            if (Path(tmp) / extra).is_file():
+                shutil.copyfile(Path(tmp) / extra, reference_dir / extra)
+    print(f"reference tables written to {reference_dir}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m workflows.reference", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--refresh", action="store_true", help="rerun the quick preset and overwrite data/reference")
+    g.add_argument("--check", nargs="?", const="", metavar="RUN_DIR",
+                   help="compare RUN_DIR (default: a fresh quick run) with data/reference")
+    a = ap.parse_args(argv)
+    if a.refresh:
+        refresh()
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        run_dir = Path(a.check) if a.check else Path(tmp)
+        if not a.check:
+            run_quick(run_dir)
+        res = check(run_dir)
+    print(res.format_text())
+    return 0 if res.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

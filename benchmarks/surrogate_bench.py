@@ -20,7 +20,7 @@ from surrogate import load_parameter_set
 from surrogate.batch import steady_stress_units
 from surrogate.bundle import HillBundle
 from surrogate.params import pack
-from surrogate.verify import ce_update_property_check, check_ce_update, random_inputs
+from surrogate.verify import ce_update_property_check, random_inputs
 
 
 def median_time(fn, repeats):

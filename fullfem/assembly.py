@@ -43,7 +43,6 @@ def _csr_of_groups(group, n_groups):
 @njit(cache=True)
 def _pattern(conn, nd2eq, neq, n_nodes):
     """Row pointers and sorted column indices of the equation-level stiffness pattern."""
-    m = conn.shape[0]
     # node -> elements
     n2e_ptr, n2e = _csr_of_groups(conn.ravel(), n_nodes)
     # equation -> node dofs

@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from fullfem.meshgen import extrude
 from fullfem.section import Section, SectionError, check_fibre_geometry

@@ -295,7 +295,6 @@ class Specimen:
                   ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
         """Isometric activation from rest (SE slack, CE at lm = 1): f_a rises from t = 0."""
         ctrl = ctrl or StepControl(dt0_s=1e-3, dt_max_s=0.05)
-        p = self.problem
         self._restore(self._rest)
         S = float(np.mean([f.S_per_s for f in self.fibre_params]))
         a = lambda t: hill.activation(t, 0.0, math.inf, S, 0.0, activation)

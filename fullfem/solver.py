@@ -138,7 +138,6 @@ class AMGSolver:
         return Kp, Bp
 
     def solve(self, K, b, tol, near_null=None):
-        import pyamg
         nn = near_null if isinstance(near_null, NearNull) else NearNull(near_null)
         bn = float(np.linalg.norm(b))
         if bn == 0.0:

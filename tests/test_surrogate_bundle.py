@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from surrogate import hill, load_parameter_set
+from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle, ProtocolError
 from surrogate.params import ParameterError
 

@@ -4,7 +4,7 @@ import tomllib
 
 import pytest
 
-from surrogate.params import (DEFAULT_PARAMS_FILE, FibreParams, MatrixParams, ParameterError,
+from surrogate.params import (DEFAULT_PARAMS_FILE, MatrixParams, ParameterError,
                               load_parameter_set, parameter_set_from_dict)
 
 

@@ -6,7 +6,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from workflows_tiny import TINY, run_module, write_config
+from workflows_tiny import run_module, write_config
 
 TABLES = ["hill_params", "fv_points", "crossval", "slack", "slack_fit"]
 

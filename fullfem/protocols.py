@@ -164,6 +164,7 @@ class Specimen:
         """
         if self._iso is None:
             p = self.problem
+            _reset_solver(p)
             p.set_ce_state(self.lm_iso[:, None])
             p.set_displacement(self.grip, 0.0)
             dt, F_old, t = 1e-3, None, 0.0
@@ -255,6 +256,7 @@ class Specimen:
         ``on_breakpoint(t)`` is called when a breakpoint is reached (state committed).
         """
         p = self.problem
+        _reset_solver(p)                 # results must not depend on earlier protocols
         rows = [self._row(0.0, act(0.0), 0.0, 0)]
         vtu = None if vtu is None else {"dir": vtu, "name": what.split()[0], "steps": []}
         self._write_vtu(vtu, 0, 0.0)
@@ -362,6 +364,13 @@ class Specimen:
         if "value" in eig:
             df.attrs.update(min_tangent_eigenvalue_nN_per_um=eig["value"], stable=eig["value"] > 0)
         return df
+
+
+def _reset_solver(problem) -> None:
+    """Drop a linear solver's reusable state (e.g. a stored LU), if it has any."""
+    reset = getattr(problem.linear_solver, "reset", None)
+    if reset is not None:
+        reset()
 
 
 def _axis_nodes(xyz):

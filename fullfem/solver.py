@@ -9,7 +9,7 @@ Linear solvers (``make_linear_solver(name)``):
   near-null space, as a preconditioner of CG; the CG tolerance follows the
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
 - ``pardiso``: pypardiso (MKL PARDISO) if importable, else :class:`LinearSolverError`.
-- ``auto`` (default): superlu below ``AUTO_AMG_MIN_EQ`` free equations, above
+- ``auto`` (default): lu_reuse below ``AUTO_AMG_MIN_EQ`` free equations, above
   it pardiso if importable, else amg (see :class:`AutoSolver` for the figures).
 
 Examples
@@ -195,7 +195,7 @@ class PardisoSolver:
 
 
 class AutoSolver:
-    """superlu below ``AUTO_AMG_MIN_EQ`` free equations; above, pardiso if importable, else amg.
+    """lu_reuse below ``AUTO_AMG_MIN_EQ`` free equations; above, pardiso if importable, else amg.
 
     Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py,
     bundle_bench.py), one solve: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
@@ -203,14 +203,21 @@ class AutoSolver:
     in symmetric mode 4.6 s at 30k (bundle 'medium') and 120 s, 3.2 GB at 81k (bundle
     'source'), where amg takes ~6 s per Newton iteration at 1.0 GB. Near incompressibility slows SA-AMG (150-300 CG
     iterations) and active tangents can be indefinite (CG then falls back to FGMRES);
-    superlu is exact and robust, so it is kept for the small systems.
+    the direct LU is exact and robust, so it is kept for the small systems, reused
+    across Newton iterations and steps (:class:`ReusedLUSolver`: a 0.1 s load clamp of
+    the 'source' fibre takes 2.2 s instead of 6.6 s with a factorisation per iteration,
+    same velocity to 1e-10).
     """
 
     name = "auto"
 
     def __init__(self):
-        self._lu = SuperLUSolver()
+        self._lu = ReusedLUSolver()
         self._big = None
+
+    def reset(self) -> None:
+        """Forget reusable state (see :meth:`ReusedLUSolver.reset`)."""
+        self._lu.reset()
 
     def solve(self, K, b, tol, near_null=None):
         if K.shape[0] < AUTO_AMG_MIN_EQ:
@@ -235,6 +242,11 @@ class ReusedLUSolver:
     """
 
     name = "lu_reuse"
+
+    def reset(self) -> None:
+        """Forget the stored factorisation, so that what follows does not depend on the past."""
+        self._lu = None
+        self._n = -1
 
     def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
         self.max_krylov = int(max_krylov)
@@ -275,9 +287,13 @@ class ReusedLUSolver:
                 self.n_krylov += 1
                 return x
         self._factor(K)
-        # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed
+        # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed;
+        # if even that fails (unsuitable diagonal pivots), the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
-        return x
+        if ok:
+            return x
+        self._lu = None
+        return SuperLUSolver().solve(K, b, tol)
 
 
 LINEAR_SOLVERS = {"superlu": SuperLUSolver, "superlu_sym": SuperLUSolver, "lu_reuse": ReusedLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}

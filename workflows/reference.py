@@ -10,7 +10,8 @@ Check a run against them (what the test suite does)::
 
 Without RUN_DIR the quick preset is run serially into a temporary folder first.
 Tolerances (:data:`TOLERANCES`): 1e-6 relative on every number by default,
-1e-4 on standard errors and fit-quality figures, which amplify round-off; the
+1e-4 on standard errors and fit-quality figures, which amplify round-off, and an
+absolute floor on the cross-validation differences (cancellation); the
 numbers are deterministic on one machine (serial scatter, direct solver) and
 differ across machines only by floating-point contraction.
 """
@@ -32,6 +33,8 @@ TOLERANCES = {
     "*_se": (1e-4, 1e-12), "*_se_L0_per_s": (1e-4, 1e-12),
     "stress_rel_std": (1.0, 1e-6), "drift_rel": (1e-3, 1e-9), "residual_std_L0": (1e-3, 1e-9),
     "r_squared": (1e-6, 1e-9),
+    # differences of two values: cancellation, so an absolute floor
+    "abs_error": (1e-6, 1e-9), "rel_error": (1e-6, 1e-8),
 }
 
 

@@ -120,6 +120,20 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
                 fits[(lev, model)] = f
                 hill_rows.append(hill_params_row(lev, model, f))
 
+    # dependence of the fitted parameters on the loads sampled and the fit space: the
+    # reference model's points and, noise-free, the bundle's dense steady multi-Hill curve
+    from homogenize.sensitivity import fit_sensitivity
+    sens = []
+    for lev in models:
+        sel = fv[(fv.level == lev) & (fv.model == ref[lev])]
+        if len(sel) >= 4:
+            sens.append(fit_sensitivity(sel.velocity_L0_per_s, sel.stress_kPa, P_iso[(lev, ref[lev])],
+                                        lev, ref[lev]))
+    dense = models["bundle"].fv_curve(np.linspace(0.02, 0.95, 40))
+    sens.append(fit_sensitivity(dense.velocity_L0_per_s, dense.stress_kPa,
+                                models["bundle"].isometric_stress(), "bundle", "multi_hill_steady_dense"))
+    pd.concat(sens, ignore_index=True).to_csv(out / "fit_sensitivity.csv", index=False)
+
     # single-Hill equivalent of every level's fitted reference curve
     equivalents = {}
     for lev, hb in models.items():

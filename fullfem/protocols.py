@@ -13,7 +13,8 @@ at L0 (:meth:`Specimen.isometric_state`), computed once per specimen and reused;
 
 Every protocol returns a pandas DataFrame: ``time_s, length_um, length_L0, force_nN,
 stress_kPa`` (nominal: force / undeformed cross-section area), ``activation``,
-``dt_s``, ``newton_iterations``, ``J_min``, ``J_max`` and, per fibre group (fibre id
+``dt_s``, ``newton_iterations``, ``J_min``, ``J_max``, ``t_assembly_s``, ``t_solve_s``
+(wall time of the step's assembly and linear solves) and, per fibre group (fibre id
 of a bundle), ``stress_kPa[<id>]``: the group's share of the grip force over its own
 undeformed area (mean axial nominal stress at the grip).
 """
@@ -212,7 +213,7 @@ class Specimen:
         return float(vals[0])
 
     # -------------------------------------------------------------- records
-    def _row(self, t, act, dt, iters) -> dict:
+    def _row(self, t, act, dt, iters, rec=None) -> dict:
         p = self.problem
         F = p.reaction(self.grip)
         u = p.section_displacement(self.grip)
@@ -222,7 +223,9 @@ class Specimen:
                                   minlength=self.group_ids.size)
         row = {"time_s": t, "length_um": self.L0_um + u, "length_L0": 1.0 + u / self.L0_um,
                "force_nN": F, "stress_kPa": F / self.area_um2, "activation": act, "dt_s": dt,
-               "newton_iterations": iters, "J_min": float(J.min()), "J_max": float(J.max())}
+               "newton_iterations": iters, "J_min": float(J.min()), "J_max": float(J.max()),
+               "t_assembly_s": rec.t_assembly if rec is not None else 0.0,
+               "t_solve_s": rec.t_solve if rec is not None else 0.0}
         if self.group_ids.size > 1:
             for gid, f, a in zip(self.group_ids, group_force, self.group_area_um2):
                 row[f"stress_kPa[{gid}]"] = f / a
@@ -284,7 +287,7 @@ class Specimen:
             t += h
             n += 1
             it = res.record.iterations
-            rows.append(self._row(t, act(t), h, it))
+            rows.append(self._row(t, act(t), h, it, res.record))
             if n % vtu_every == 0 or t >= t_end * (1 - 1e-12):
                 self._write_vtu(vtu, n, t)
             dt = min(h * ctrl.grow, ctrl.dt_max_s) if it <= ctrl.easy_iterations else h

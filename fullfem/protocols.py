@@ -377,16 +377,21 @@ def _reset_solver(problem) -> None:
 
 
 def _axis_nodes(xyz):
-    """Indices of the face node at the centroid and of one on the line y = y_centroid."""
+    """Two end-face nodes whose in-plane supports remove only the rigid-body modes.
+
+    Node A (nearest the centroid) gets u_x = u_y = 0, node B (the farthest from A on the
+    line y = y_A) u_y = 0: a statically determinate support that leaves any uniform
+    lateral contraction or expansion about A free.
+    """
     c = xyz[:, :2].mean(axis=0)
     d = np.linalg.norm(xyz[:, :2] - c, axis=1)
-    tol = 1e-9 * max(1.0, float(d.max()))
     centre = int(np.argmin(d))
-    on_line = np.flatnonzero(np.abs(xyz[:, 1] - c[1]) <= tol)
-    if d[centre] > tol or on_line.size < 2:
-        raise ValueError("grips='free' needs end-face nodes at the centroid and on the line"
-                         " through it parallel to x (symmetric meshes have them)")
-    return centre, int(on_line[np.argmax(np.abs(xyz[on_line, 0] - c[0]))])
+    tol = 1e-9 * max(1.0, float(d.max()))
+    on_line = np.flatnonzero(np.abs(xyz[:, 1] - xyz[centre, 1]) <= tol)
+    on_line = on_line[on_line != centre]
+    if on_line.size == 0:
+        raise ValueError("grips='free' needs a second end-face node on the line y = y_centre")
+    return centre, int(on_line[np.argmax(np.abs(xyz[on_line, 0] - xyz[centre, 0]))])
 
 
 def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",

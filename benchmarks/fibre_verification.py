@@ -24,14 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from fullfem.protocols import fibre_specimen
+from homogenize.extract import window_velocity
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
-
-
-def window_velocity(df, t_a, t_b):
-    t, L = df.time_s.to_numpy(), df.length_L0.to_numpy()
-    w = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
-    return float(-np.polyfit(t[w], L[w], 1)[0])
 
 
 def recovery_time(df, P_iso, ramp_s, threshold=0.01):

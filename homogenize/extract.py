@@ -64,6 +64,7 @@ import pandas as pd
 
 __all__ = [
     "TraceError",
+    "window_velocity",
     "NoSlackError",
     "IsometricResult",
     "LoadClampWindow",
@@ -292,6 +293,21 @@ def isometric_P0(df: pd.DataFrame, last_fraction: float = 0.1, duration_s: float
 
 
 # --------------------------------------------------------------------------- load clamp
+
+def window_velocity(df: pd.DataFrame, t_start_s: float, t_end_s: float) -> float:
+    """Shortening velocity (L0/s): least-squares slope of ``length_L0`` over a fixed window.
+
+    The plain counterpart of :func:`load_clamp_velocity` for comparing two models over
+    the same, given window (samples with t_start_s <= t <= t_end_s, 1e-12 s slack).
+    """
+    t = df["time_s"].to_numpy(float)
+    L = df["length_L0"].to_numpy(float)
+    w = (t >= t_start_s - 1e-12) & (t <= t_end_s + 1e-12)
+    if w.sum() < 2:
+        raise TraceError(f"window_velocity: fewer than 2 samples in [{t_start_s}, {t_end_s}] s")
+    return float(-np.polyfit(t[w], L[w], 1)[0])
+
+
 @dataclass(frozen=True)
 class LoadClampWindow:
     """Window options of :func:`load_clamp_velocity` (times in s after release).

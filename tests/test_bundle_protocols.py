@@ -20,14 +20,14 @@ import pytest
 
 from fullfem.bundle import bundle_specimen, bundle_surrogate
 from fullfem.protocols import fibre_specimen
+from homogenize.extract import window_velocity
 
 WINDOW = (0.02, 0.05)
 DURATION = 0.05
 
 
 def velocity(df, a=WINDOW[0], b=WINDOW[1]):
-    m = (df.time_s >= a - 1e-12) & (df.time_s <= b + 1e-12)
-    return -np.polyfit(df.time_s[m], df.length_L0[m], 1)[0]
+    return window_velocity(df, a, b)
 
 
 @pytest.fixture(scope="module")

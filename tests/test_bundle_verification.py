@@ -5,19 +5,17 @@ bundle equals the lumped multi-Hill model plus the matrix in parallel to a few 1
 the source configuration's gap (clamped grips, isochoric stretch, about -3.5 % at
 p = 0.3) is therefore the clamps' and the isochoric stretch's, not the bundle's.
 """
-import numpy as np
 import pytest
 
 from fullfem.bundle import bundle_specimen, bundle_surrogate
 from fullfem.protocols import Specimen
+from homogenize.extract import window_velocity
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
 
 
 def velocity(df, t_a=0.02, t_b=0.05):
-    t, L = df.time_s.to_numpy(), df.length_L0.to_numpy()
-    w = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
-    return -np.polyfit(t[w], L[w], 1)[0]
+    return window_velocity(df, t_a, t_b)
 
 
 def test_free_grip_bundle_equals_multi_hill_with_matrix():

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from fullfem.protocols import fibre_specimen
+from homogenize.extract import window_velocity
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
 from surrogate.hill import isometric_equilibrium
@@ -21,9 +22,7 @@ LOADS = [0.1, 0.3, 0.5, 0.7, 0.9]
 
 
 def velocity(df, t_a=0.02, t_b=0.05):
-    t, L = df.time_s.to_numpy(), df.length_L0.to_numpy()
-    w = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
-    return -np.polyfit(t[w], L[w], 1)[0]
+    return window_velocity(df, t_a, t_b)
 
 
 @pytest.fixture(scope="module", params=["fast", "slow"])

@@ -4,13 +4,15 @@ Each configuration runs in its own subprocess so that its peak resident memory
 (``resource.getrusage(RUSAGE_SELF).ru_maxrss``, which counts numpy/scipy/SuperLU
 allocations, unlike tracemalloc) is its own. Per configuration: mesh build, the
 isometric steady state (computed once, reused by every clamp of the curve), then
-one load clamp per load, each timed; plus a single-factorisation timing of the
-isometric tangent with each direct solver.
+one load clamp per load, each timed (the isometric state and the factorisation of
+its tangent, which seeds the linear solver of every clamp, are shared); with
+``--factor-compare`` also one factorisation of the tangent per ordering.
 
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bundle_bench.py                 # source mesh, full run
-    python benchmarks/bundle_bench.py --preset coarse --loads 0.3 --solvers lu_reuse
+    python benchmarks/bundle_bench.py --preset coarse --loads 0.3 --solvers ''
+    python benchmarks/bundle_bench.py --preset medium --loads '' --factor-compare
 
 Targets (issue 4, 2 cores): one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min,
 peak memory <= 2 GB. Output: ``benchmarks/out/bundle_bench.json``.
@@ -38,7 +40,7 @@ def peak_rss_mb() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
 
 
-def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: float, factor_timing: bool,
+def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: float, factor_orderings,
                time_budget_s: float, progress_file: str | None = None) -> dict:
     """One configuration in this process (called in the subprocess).
 
@@ -46,7 +48,6 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     configuration killed at its time limit still reports what it measured.
     """
     import numpy as np
-    import scipy.sparse as sp
     import scipy.sparse.linalg as spla
 
     from fullfem.bundle import bundle_specimen
@@ -82,27 +83,39 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
 
     spec.problem.step = logged_step
     save()
-    if factor_timing:
+    if factor_orderings:
+        from fullfem.ordering import nested_dissection
+        from fullfem.solver import symmetric_lu
         p = spec.problem
-        p.set_ce_state(spec.lm_iso[:, None])
-        free, presc, ff, fp, B = p._free_partition()
-        _, data, _ = p.assemble(p.U, 1e-3, p._activation(1.0))
-        K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)).tocsc()
-        ft = {}
-        for name, kw in (("superlu_sym", dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=1e-3,
-                                              options=dict(SymmetricMode=True))),
-                         ("superlu", dict(permc_spec="MMD_AT_PLUS_A"))):
-            if name == "superlu" and K.shape[0] > 30000:
+        p.set_ce_state(spec.lm_iso[:, None])       # the tangent with the 1D isometric CE stretch
+        K, nn = p.tangent(1e-3, 1.0)
+        K = K.tocsc()
+        ft = out.setdefault("factorisation", {})
+        for name in factor_orderings:
+            if name == "superlu_partial" and K.shape[0] > 30000:
                 ft[name] = "skipped (> 30k equations: minutes and several GB, see coarse figures)"
                 continue
             ta = time.perf_counter()
-            lu = spla.splu(K, **kw)
-            ft[name] = {"t_factor_s": time.perf_counter() - ta, "lu_nnz": int(lu.nnz)}
+            if name == "superlu_sym_nd":
+                perm = nested_dissection(K, nn.coords)
+                t_order = time.perf_counter() - ta
+                lu = symmetric_lu(K, 1e-3, perm)
+            elif name == "superlu_sym_mmd":
+                t_order = 0.0
+                lu = symmetric_lu(K, 1e-3)
+            else:
+                t_order = 0.0
+                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A")
+            ft[name] = {"t_order_s": t_order, "t_factor_s": time.perf_counter() - ta - t_order,
+                        "lu_nnz": int(lu.nnz), "peak_rss_mb_so_far": peak_rss_mb()}
             del lu
-        out["factorisation"] = ft
-        out["peak_rss_after_factor_mb"] = peak_rss_mb()
-        del K, data
+            save()
+        del K
+        p.set_ce_state(1.0)
+    if not loads:                    # a factorisation-only configuration
+        out["t_total_s"] = time.perf_counter() - t0
         save()
+        return out
     t = time.perf_counter()
     P_iso = spec.isometric_state()
     out.update(P_iso_kPa=P_iso, P_iso_1d_kPa=spec.P_iso_1d_kPa, t_isometric_s=time.perf_counter() - t)
@@ -155,6 +168,9 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=600.0,
                     help="time budget of the curve, s (no new clamp after it; killed 120 s later)")
     ap.add_argument("--compare-budget", type=float, default=300.0, help="time budget of each solver comparison, s")
+    ap.add_argument("--factor-compare", action="store_true",
+                    help="also time one factorisation of the tangent (1D isometric CE state) with nested dissection,"
+                         " SuperLU's MMD and (below 30k eqs) partial pivoting, in a separate process")
     ap.add_argument("--out", default=str(HERE / "out" / "bundle_bench.json"))
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -163,10 +179,14 @@ def main(argv=None) -> int:
         print(json.dumps(run_config(**cfg)))
         return 0
     configs = [dict(preset=a.preset, solver=a.solver, loads=[float(x) for x in a.loads.split(",") if x],
-                    duration_s=a.duration, dt_max_s=a.dt_max, factor_timing=True, time_budget_s=a.budget)]
+                    duration_s=a.duration, dt_max_s=a.dt_max, factor_orderings=[], time_budget_s=a.budget)]
+    if a.factor_compare:            # own subprocess: the MMD factors would set the curve's peak memory
+        configs.append(dict(preset=a.preset, solver=a.solver, loads=[], duration_s=a.duration, dt_max_s=a.dt_max,
+                            factor_orderings=["superlu_sym_nd", "superlu_sym_mmd", "superlu_partial"],
+                            time_budget_s=a.budget))
     for s in [s for s in a.solvers.split(",") if s and s != a.solver]:
         configs.append(dict(preset=a.preset, solver=s, loads=[a.compare_load], duration_s=a.compare_duration,
-                            dt_max_s=a.dt_max, factor_timing=False, time_budget_s=a.compare_budget))
+                            dt_max_s=a.dt_max, factor_orderings=[], time_budget_s=a.compare_budget))
     results = []
     env = {**os.environ, "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")}
     for i, cfg in enumerate(configs):

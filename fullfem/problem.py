@@ -42,6 +42,20 @@ from .mesh import DN_GAUSS, Mesh
 from .solver import ConvergenceError, NearNull, NewtonRecord, make_linear_solver, newton, rigid_body_modes
 
 
+@dataclass
+class ProblemState:
+    """A committed state of a :class:`Problem` (see :meth:`Problem.snapshot`)."""
+
+    U: np.ndarray            # equation vector, um
+    f_eq: np.ndarray         # internal forces on the equations, nN
+    lm: np.ndarray           # (m, 8) CE stretch
+    gp: np.ndarray           # Gauss-point outputs (J, fibre stretch, fibre stress ...)
+    theta: np.ndarray        # (m,) mean dilatation
+    f_node: np.ndarray       # (n, 3) nodal internal forces, nN
+    f_elem: np.ndarray       # (m, 24) element internal forces, nN
+    time: float              # s
+
+
 class ProblemError(ValueError):
     """Inconsistent problem data (array shapes, ids, activation)."""
 
@@ -148,6 +162,7 @@ class Problem:
         self.gp[:, :, 0] = 1.0
         self.gp[:, :, 1] = 1.0
         self.theta = np.ones(m)
+        self.f_elem = np.zeros((m, 24))        # element internal nodal forces, nN
         # work buffers
         self._data = np.zeros(self.pattern.nnz)
         self._Ke = np.zeros((min(self.chunk, m), 24, 24))
@@ -235,7 +250,8 @@ class Problem:
             B[self.dofs.nd2eq] = self._rbm
             rep = self.dofs.eq_rep_dof[free]
             nodes, rank = np.unique(rep // 3, return_inverse=True)
-            nn = NearNull(np.ascontiguousarray(B[free]), 3 * rank + rep % 3, 3 * nodes.size)
+            nn = NearNull(np.ascontiguousarray(B[free]), 3 * rank + rep % 3, 3 * nodes.size,
+                          np.ascontiguousarray(self.mesh.nodes[rep // 3]))
             self._partition = (key, free, pres, ff, fp, nn)
         return self._partition[1:]
 
@@ -273,7 +289,9 @@ class Problem:
             if want_K:
                 K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(nf, nf))
                 Kfp = sp.csr_matrix((data[fp[2]], fp[1], fp[0]), shape=(nf, npr))
-            ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
+            with np.errstate(over="ignore", invalid="ignore"):   # a wild line-search trial
+                ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
+                ok = ok and bool(np.isfinite(ref) and np.isfinite(np.linalg.norm(R)))
             self._trial = (U, f_eq)
             return R, K, Kfp, ref, ok
 
@@ -307,8 +325,38 @@ class Problem:
         self.gp[:] = self._gp_trial
         self.theta[:] = self._theta_trial
         self.f_node[:] = self._f_node_trial
+        self.f_elem[:] = self._fe
         self.time += self._trial_dt
         self._trial = None
+
+    # -- state ---------------------------------------------------------------------------
+    def snapshot(self) -> ProblemState:
+        """A copy of the committed state (restore it with :meth:`restore`)."""
+        return ProblemState(self.U.copy(), self.f_eq.copy(), self.lm.copy(), self.gp.copy(),
+                            self.theta.copy(), self.f_node.copy(), self.f_elem.copy(), float(self.time))
+
+    def restore(self, state: ProblemState) -> None:
+        """Make ``state`` (from :meth:`snapshot` of this problem) the committed state."""
+        if state.U.shape != self.U.shape or state.lm.shape != self.lm.shape:
+            raise ProblemError("restore: the state was taken from a different problem")
+        self.U, self.f_eq = state.U.copy(), state.f_eq.copy()
+        self.lm[:], self.gp[:], self.theta[:] = state.lm, state.gp, state.theta
+        self.f_node[:], self.f_elem[:] = state.f_node, state.f_elem
+        self.time = state.time
+        self._trial = None
+
+    def tangent(self, dt: float, activation=1.0):
+        """Free-free tangent at the committed state under the current boundary data.
+
+        Returns ``(K, near_null)``: K (CSR, nN/um) on the free equations with the CE
+        update of step ``dt`` (s) at ``activation``, and the :class:`fullfem.solver.NearNull`
+        (rigid-body modes, node blocking, coordinates) the linear solvers take. The
+        committed state is not changed.
+        """
+        import scipy.sparse as sp
+        free, _, ff, _, nn = self._free_partition()
+        _, data, _ = self.assemble(self.U, dt, self._activation(activation))
+        return sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)), nn
 
     # -- results -----------------------------------------------------------------------
     def reaction(self, where, comp: int | None = None) -> float:
@@ -330,6 +378,10 @@ class Problem:
     def fibre_stress(self) -> np.ndarray:
         """(m, 8) committed nominal fibre stress P_fib at the Gauss points, kPa."""
         return self.gp[:, :, 2].copy()
+
+    def element_forces(self) -> np.ndarray:
+        """(m, 8, 3) committed internal nodal forces of every element, nN (node order of ``hexes``)."""
+        return self.f_elem.reshape(-1, 8, 3).copy()
 
     def gauss_J(self) -> np.ndarray:
         """(m, 8) committed det F at the Gauss points."""

@@ -53,7 +53,9 @@ class ProtocolError(RuntimeError):
 class StepControl:
     """Adaptive time stepping: dt starts at ``dt0_s``, grows by ``grow`` when Newton took at
     most ``easy_iterations``, never exceeds ``dt_max_s``; a failed step is retried with dt
-    divided by ``cut`` up to ``max_cuts`` times."""
+    divided by ``cut`` up to ``max_cuts`` times. With ``extrapolate`` Newton starts from the
+    linear extrapolation of the last two states (within one control mode and between
+    breakpoints); the converged solution does not depend on the start, to ``rtol``."""
 
     dt0_s: float = 1e-4
     dt_max_s: float = 2e-3
@@ -62,6 +64,7 @@ class StepControl:
     cut: float = 4.0
     max_cuts: int = 6
     rtol: float = 1e-8
+    extrapolate: bool = True
 
 
 class Specimen:
@@ -129,6 +132,7 @@ class Specimen:
                                   @ np.array([hill.isometric_equilibrium(p.packed())[1]
                                               for p in self.fibre_params]) / vol.sum())
         self._iso = None
+        self._seeds = {}
         self._rest = self._snapshot()            # undeformed, SE slack (lm = 1), no forces
 
     def eccentric_capacity_kPa(self) -> float:
@@ -140,24 +144,18 @@ class Specimen:
 
     # ---------------------------------------------------------------- state
     def _snapshot(self):
-        p = self.problem
-        return (p.U.copy(), p.f_eq.copy(), p.lm.copy(), p.gp.copy(), p.theta.copy(),
-                p.f_node.copy(), p.time, p._fe.copy())
+        return self.problem.snapshot()
 
     def _restore(self, snap):
-        p = self.problem
-        p.U, p.f_eq = snap[0].copy(), snap[1].copy()
-        p.lm[:], p.gp[:], p.theta[:], p.f_node[:] = snap[2], snap[3], snap[4], snap[5]
-        p.time = snap[6]
-        p._fe[:] = snap[7]
+        self.problem.restore(snap)
 
     def isometric_state(self, tol: float = 1e-10):
         """Set the isometric steady state at L0 (grip at u = 0, full activation).
 
         Returns the FE isometric nominal stress P_iso (kPa). The state is reached by
-        backward-Euler steps of geometrically growing dt (1 ms to 100 s; L-stable, so
-        the long steps damp the slow isometric transient) starting from the CE at
-        its 1D isometric stretch, until the grip force changes by less than ``tol``
+        backward-Euler steps of geometrically growing dt (1 ms, x3 per step, to 1e4 s;
+        L-stable, so the long steps damp the slow isometric transient) of the activation
+        from rest, until the grip force changes by less than ``tol``
         (relative). With the SPEC's isochoric fibre stretch the body is not
         undeformed at this state: the deviatoric fibre stress dilates the nearly
         incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once, reused by every
@@ -166,34 +164,62 @@ class Specimen:
         if self._iso is None:
             p = self.problem
             _reset_solver(p)
-            p.set_ce_state(self.lm_iso[:, None])
-            p.set_displacement(self.grip, 0.0)
-            dt, F_old, t = 1e-3, None, 0.0
-            while True:
+
+            def step(dt, t):
                 for cut in range(7):
                     try:
-                        p.step(dt, 1.0)
-                        break
+                        return dt, p.step(dt, 1.0).record.iterations
                     except ConvergenceError as e:
                         if cut == 6:
                             raise ProtocolError(f"{self.name}: isometric state: step at t = {t:.6g} s"
                                                 f" failed after 6 cut-backs: {e}", pd.DataFrame(),
                                                 {"t_s": t}) from e
                         dt /= 4.0
+
+            # From rest (CE at lm = 1, SE slack): every step starts at an equilibrium whose
+            # tangent is positive definite. Starting instead at the 1D isometric CE stretch
+            # puts the full isochoric fibre prestress on the undeformed body, whose tangent is
+            # indefinite there (smallest eigenvalue -50 nN/um on the bundle meshes): Newton
+            # then needed 20 damped iterations on 'medium' and stalled on 'source'.
+            self._restore(self._rest)
+            p.set_displacement(self.grip, 0.0)
+            dt, F_old, t = 1e-3, None, 0.0
+            while True:
+                dt, _ = step(dt, t)
                 t += dt
                 F = p.reaction(self.grip)
                 if F_old is not None and abs(F - F_old) <= tol * abs(F) and dt >= 10.0:
                     break
-                if t > 1e5:
+                if t > 1e7:
                     raise ProtocolError(f"{self.name}: no isometric steady state after {t:.3g} s",
                                         pd.DataFrame(), {"force_nN": F})
                 F_old = F
-                dt = min(3.0 * dt, 100.0)
+                dt = min(3.0 * dt, 1e4)       # L-stable: long steps jump to the steady state
             p.time = 0.0
             self._iso = (self._snapshot(), F / self.area_um2)
         self._restore(self._iso[0])
         self.problem.set_displacement(self.grip, 0.0)
         return self._iso[1]
+
+    def _solver_seed(self, mode: str, dt_s: float):
+        """Factorisation of the isometric-state tangent under grip control ``mode`` ('u' or
+        'F'), computed once per specimen and mode and handed to the linear solver at the start
+        of every release (None if the solver keeps no factorisation). It saves one
+        factorisation per release (22 s on the 'source' bundle) and keeps every release
+        independent of the ones before it."""
+        p = self.problem
+        factor = getattr(p.linear_solver, "factor", None)
+        if factor is None:
+            return None
+        key = (mode, float(dt_s))
+        if key not in self._seeds:
+            P_iso = self.isometric_state()
+            self._seeds.clear()            # at most one stored factorisation (memory)
+            if mode == "F":
+                p.set_force(self.grip, P_iso * self.area_um2)
+            self._seeds[key] = factor(*p.tangent(dt_s, 1.0))
+            p.set_displacement(self.grip, 0.0)
+        return self._seeds[key]
 
     def min_tangent_eigenvalue(self, dt_s: float = 1e-3, activation: float = 1.0) -> float:
         """Smallest eigenvalue (nN/um) of the free-free tangent at the committed state.
@@ -201,12 +227,8 @@ class Specimen:
         Negative means the quasi-static equilibrium found is unstable (e.g. a
         compressed fibre that would buckle). Shift-invert Lanczos (eigsh) around 0.
         """
-        import scipy.sparse as sp
         from scipy.sparse.linalg import eigsh
-        p = self.problem
-        free, presc, ff, fp, _ = p._free_partition()
-        _, data, _ = p.assemble(p.U, dt_s, p._activation(activation), True)
-        K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
+        K, _ = self.problem.tangent(dt_s, activation)
         K = 0.5 * (K + K.T)
         scale = float(abs(K.diagonal()).mean())
         vals = eigsh(K, k=1, sigma=-1e-3 * scale, which="LM", return_eigenvectors=False)
@@ -218,7 +240,7 @@ class Specimen:
         F = p.reaction(self.grip)
         u = p.section_displacement(self.grip)
         J = p.gauss_J()
-        fe = p._fe.reshape(-1, 8, 3)[:, :, 2]                   # internal axial forces, nN
+        fe = p.element_forces()[:, :, 2]                       # internal axial forces, nN
         group_force = np.bincount(self._group_index, (fe * self._grip_mask).sum(axis=1),
                                   minlength=self.group_ids.size)
         row = {"time_s": t, "length_um": self.L0_um + u, "length_L0": 1.0 + u / self.L0_um,
@@ -253,37 +275,57 @@ class Specimen:
     # ------------------------------------------------------------- marching
     def _march(self, t_end: float, drive: Callable[[float], tuple], act: Callable[[float], float],
                ctrl: StepControl, breakpoints=(), what="protocol", vtu=None, vtu_every=10,
-               on_breakpoint=None) -> pd.DataFrame:
+               on_breakpoint=None, seed: bool = False) -> pd.DataFrame:
         """Step from t = 0 to t_end; ``drive(t)`` gives ('u', um) or ('F', nN) at time t.
 
         ``on_breakpoint(t)`` is called when a breakpoint is reached (state committed).
+        ``seed``: the march starts from the isometric state (see :meth:`_solver_seed`).
         """
         p = self.problem
-        _reset_solver(p)                 # results must not depend on earlier protocols
+        # results must not depend on earlier protocols: the solver starts afresh, or from the
+        # seed factorisation of the isometric state that every release of this specimen shares
+        _reset_solver(p, self._solver_seed(drive(0.0)[0], ctrl.dt_max_s) if seed else None)
         rows = [self._row(0.0, act(0.0), 0.0, 0)]
         vtu = None if vtu is None else {"dir": vtu, "name": what.split()[0], "steps": []}
         self._write_vtu(vtu, 0, 0.0)
         stops = sorted({b for b in breakpoints if 0 < b < t_end} | {t_end})
         t, dt, n = 0.0, ctrl.dt0_s, 0
+        prev = None                     # (U, dt, mode) of the step before, for the predictor
+        seg_steps = 0                   # steps since the start or the last breakpoint
         while t < t_end * (1 - 1e-12):
             nxt = next(b for b in stops if b > t * (1 + 1e-12) + 1e-15)
             h = min(dt, nxt - t)
             if nxt - t - h < 1e-3 * h:
                 h = nxt - t
+            U_old = p.U.copy()
             for cut in range(ctrl.max_cuts + 1):
                 mode, val = drive(t + h)
                 (p.set_displacement if mode == "u" else p.set_force)(self.grip, val)
-                try:
-                    res = p.step(h, act(t + h), rtol=ctrl.rtol)
-                    break
-                except ConvergenceError as e:
-                    err = e
+                # predictor: linear extrapolation of the last step (same control mode, no
+                # breakpoint in between); it cuts Newton to ~1 iteration per step on smooth
+                # stretches. If Newton fails from it, the step is retried from U_old first.
+                guesses = [None]
+                if ctrl.extrapolate and prev is not None and prev[2] == mode:
+                    guesses.insert(0, U_old + (U_old - prev[0]) * (h / prev[1]))
+                for guess in guesses:
+                    try:
+                        res = p.step(h, act(t + h), rtol=ctrl.rtol, U_guess=guess)
+                        break
+                    except ConvergenceError as e:
+                        err = e
+                else:
                     h /= ctrl.cut
+                    continue
+                break
             else:
                 raise ProtocolError(
                     f"{self.name}: {what}: step from t = {t:.6g} s failed after {ctrl.max_cuts}"
                     f" cut-backs (last dt = {h * ctrl.cut:.3g} s): {err}; the last converged state"
                     f" is at t = {t:.6g} s", pd.DataFrame(rows), {"t_s": t, "error": str(err)})
+            at_stop = abs(t + h - nxt) <= 1e-12 * max(nxt, 1.0)
+            # the first step of a segment is a jump (release, ramp start): not extrapolated from
+            prev = None if at_stop or not seg_steps else (U_old, h, mode)
+            seg_steps = 0 if at_stop else seg_steps + 1
             t += h
             n += 1
             it = res.record.iterations
@@ -321,7 +363,7 @@ class Specimen:
                 f" passive PE could hold it, after a large, instantaneous stretch")
         F = load_fraction * P_iso * self.area_um2
         df = self._march(duration_s, lambda t: ("F", F), lambda t: 1.0, ctrl or StepControl(),
-                         what=f"load_clamp p={load_fraction}", vtu=vtu_dir)
+                         what=f"load_clamp p={load_fraction}", vtu=vtu_dir, seed=True)
         df.attrs.update(protocol="load_clamp", load_fraction=load_fraction, P_iso_kPa=P_iso,
                         area_um2=self.area_um2, L0_um=self.L0_um)
         return df
@@ -332,7 +374,7 @@ class Specimen:
         P_iso = self.isometric_state()
         L0 = self.L0_um
         df = self._march(duration_s, lambda t: ("u", -V_L0_per_s * L0 * t), lambda t: 1.0,
-                         ctrl or StepControl(), what=f"isovelocity V={V_L0_per_s}", vtu=vtu_dir)
+                         ctrl or StepControl(), what=f"isovelocity V={V_L0_per_s}", vtu=vtu_dir, seed=True)
         df.attrs.update(protocol="isovelocity", V_L0_per_s=V_L0_per_s, P_iso_kPa=P_iso,
                         area_um2=self.area_um2, L0_um=self.L0_um)
         return df
@@ -361,7 +403,7 @@ class Specimen:
         eig = {}
         check = (lambda t: eig.setdefault("value", self.min_tangent_eigenvalue())) if check_stability else None
         df = self._march(ramp_s + hold_s, drive, lambda t: 1.0, ctrl, breakpoints=[ramp_s],
-                         what=f"slack_test dL={dL_fraction}", vtu=vtu_dir, on_breakpoint=check)
+                         what=f"slack_test dL={dL_fraction}", vtu=vtu_dir, on_breakpoint=check, seed=True)
         df.attrs.update(protocol="slack_test", dL_fraction=dL_fraction, ramp_s=ramp_s, P_iso_kPa=P_iso,
                         area_um2=self.area_um2, L0_um=self.L0_um)
         if "value" in eig:
@@ -369,11 +411,11 @@ class Specimen:
         return df
 
 
-def _reset_solver(problem) -> None:
-    """Drop a linear solver's reusable state (e.g. a stored LU), if it has any."""
+def _reset_solver(problem, seed=None) -> None:
+    """Drop a linear solver's reusable state (e.g. a stored LU), if it has any, or set it to ``seed``."""
     reset = getattr(problem.linear_solver, "reset", None)
     if reset is not None:
-        reset()
+        reset(seed)
 
 
 def _axis_nodes(xyz):

@@ -30,7 +30,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-AUTO_AMG_MIN_EQ = 40000
+AUTO_AMG_MIN_EQ = 120000
+ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
 
 
 class ConvergenceError(RuntimeError):
@@ -45,11 +46,57 @@ class LinearSolverError(RuntimeError):
     """A linear solver is unavailable or failed."""
 
 
-def symmetric_lu(K, diag_pivot_thresh: float = 0.0):
-    """SuperLU factors of a symmetric K: MMD on A^T + A kept by SymmetricMode (diagonal pivots
-    unless a diagonal is below ``diag_pivot_thresh`` times its column maximum)."""
-    return spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=diag_pivot_thresh,
-                     options={"SymmetricMode": True})
+class PermutedLU:
+    """SuperLU factors of ``K[perm][:, perm]`` that solve with ``K`` itself."""
+
+    def __init__(self, lu, perm):
+        self.lu, self.perm = lu, perm
+        self.nnz = lu.nnz
+
+    def solve(self, b):
+        if self.perm is None:
+            return self.lu.solve(b)
+        x = np.empty_like(b)
+        x[self.perm] = self.lu.solve(b[self.perm])
+        return x
+
+
+def symmetric_lu(K, diag_pivot_thresh: float = 0.0, perm=None):
+    """SuperLU factors of a symmetric K in SymmetricMode (diagonal pivots unless a diagonal is
+    below ``diag_pivot_thresh`` times its column maximum).
+
+    The ordering is ``perm`` (e.g. :func:`fullfem.ordering.nested_dissection`), kept as
+    given, or SuperLU's MMD on A^T + A when ``perm`` is None. Returns a :class:`PermutedLU`.
+    """
+    if perm is None:
+        return PermutedLU(spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=diag_pivot_thresh,
+                                    options={"SymmetricMode": True}), None)
+    Kp = sp.csr_matrix(K)[perm][:, perm].tocsc()
+    return PermutedLU(spla.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=diag_pivot_thresh,
+                                options={"SymmetricMode": True}), perm)
+
+
+class _Ordering:
+    """Cache of the fill-reducing ordering of one sparsity pattern.
+
+    With equation coordinates (``NearNull.coords``) it is a geometric nested
+    dissection, else None (SuperLU's MMD).
+    """
+
+    def __init__(self):
+        self._key = None
+        self.perm = None
+
+    def __call__(self, K, near_null):
+        coords = getattr(near_null, "coords", None)
+        if coords is None or K.shape[0] < ND_MIN_EQ:
+            return None
+        key = (id(coords), K.shape[0], K.nnz)
+        if key != self._key:
+            from .ordering import nested_dissection
+            self.perm = nested_dissection(K, coords)
+            self._key = key
+        return self.perm
 
 
 class SuperLUSolver:
@@ -65,9 +112,12 @@ class SuperLUSolver:
 
     name = "superlu"
 
+    def __init__(self):
+        self._order = _Ordering()
+
     def solve(self, K, b, tol, near_null=None):
         Kc = K.tocsc()
-        x = symmetric_lu(Kc).solve(b)
+        x = symmetric_lu(Kc, perm=self._order(K, near_null)).solve(b)
         if np.all(np.isfinite(x)) and np.linalg.norm(Kc @ x - b) <= 1e-8 * np.linalg.norm(b):
             return x
         return spla.splu(Kc, permc_spec="MMD_AT_PLUS_A").solve(b)
@@ -81,11 +131,14 @@ class NearNull:
     slot : (nf,) increasing position of each free equation in a padded space of
         ``n_pad = 3 * n_block_nodes`` dofs, so that every node is a 3x3 block
         (missing components are padded with decoupled unit equations)
+    coords : (nf, 3) position (um) of each free equation's node, for the nested
+        dissection ordering of the direct solvers (:mod:`fullfem.ordering`)
     """
 
     B: np.ndarray
     slot: np.ndarray | None = None
     n_pad: int = 0
+    coords: np.ndarray | None = None
 
 
 class AMGSolver:
@@ -215,13 +268,17 @@ class AutoSolver:
         self._lu = ReusedLUSolver()
         self._big = None
 
-    def reset(self) -> None:
-        """Forget reusable state (see :meth:`ReusedLUSolver.reset`)."""
-        self._lu.reset()
+    def reset(self, seed=None) -> None:
+        """Forget reusable state, or start from ``seed`` (see :meth:`ReusedLUSolver.reset`)."""
+        self._lu.reset(seed)
+
+    def factor(self, K, near_null=None):
+        """A seed for :meth:`reset` (LU factors) if K is solved by the LU, else None."""
+        return self._lu.factor(K, near_null) if K.shape[0] < AUTO_AMG_MIN_EQ else None
 
     def solve(self, K, b, tol, near_null=None):
         if K.shape[0] < AUTO_AMG_MIN_EQ:
-            return self._lu.solve(K, b, tol)
+            return self._lu.solve(K, b, tol, near_null)
         if self._big is None:
             try:
                 self._big = PardisoSolver()
@@ -243,23 +300,31 @@ class ReusedLUSolver:
 
     name = "lu_reuse"
 
-    def reset(self) -> None:
-        """Forget the stored factorisation, so that what follows does not depend on the past."""
-        self._lu = None
-        self._n = -1
+    def reset(self, seed=None) -> None:
+        """Forget the stored factorisation, so that what follows does not depend on the past;
+        or start from ``seed`` (factors returned by :meth:`factor`), so that what follows
+        depends only on the seed."""
+        self._lu, self._n = (None, -1) if seed is None else seed
+
+    def factor(self, K, near_null=None):
+        """Factor K now (it preconditions the next solves) and return the factors as a seed
+        for :meth:`reset`."""
+        self._factor(K, near_null)
+        return self._lu, self._n
 
     def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
         self.max_krylov = int(max_krylov)
         self.diag_pivot_thresh = float(diag_pivot_thresh)
+        self._order = _Ordering()
         self._lu = None
         self._n = -1
         self.n_factor = 0
         self.n_krylov = 0
         self.last_iterations = 0
 
-    def _factor(self, K):
+    def _factor(self, K, near_null=None):
         self._lu = None                          # free the old factors first (peak memory)
-        self._lu = symmetric_lu(K, self.diag_pivot_thresh)
+        self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null))
         self._n = K.shape[0]
         self.n_factor += 1
 
@@ -286,14 +351,14 @@ class ReusedLUSolver:
             if ok:
                 self.n_krylov += 1
                 return x
-        self._factor(K)
+        self._factor(K, near_null)
         # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed;
         # if even that fails (unsuitable diagonal pivots), the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
         if ok:
             return x
         self._lu = None
-        return SuperLUSolver().solve(K, b, tol)
+        return SuperLUSolver().solve(K, b, tol, near_null)
 
 
 LINEAR_SOLVERS = {"superlu": SuperLUSolver, "superlu_sym": SuperLUSolver, "lu_reuse": ReusedLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}
@@ -327,10 +392,11 @@ def linear_tolerance(res: float, ref: float, rtol: float) -> float:
     """Relative tolerance of an iterative solve at Newton residual ``res`` (reference ``ref``).
 
     The loosest tolerance that keeps Newton quadratic (0.1 res/ref) or finishes the
-    step (0.1 rtol ref/res), capped at 1e-2.
+    step (0.3 rtol ref/res: the linear error then leaves 0.3 rtol of residual, so one
+    iteration from a good predictor converges), capped at 1e-2.
     """
     r = res / max(ref, 1e-300)
-    return float(min(1e-2, max(0.1 * r, 0.1 * rtol / max(r, 1e-300), 1e-14)))
+    return float(min(1e-2, max(0.1 * r, 0.3 * rtol / max(r, 1e-300), 1e-14)))
 
 
 @dataclass

@@ -205,3 +205,55 @@ def test_dof_map_errors():
     bc2.rigid_section(top)
     with pytest.raises(DofError, match="another rigid section"):
         bc2.rigid_section(top[:2])
+
+
+def block_tangent(n=(8, 8, 12)):
+    """Free-free tangent of an active block clamped at z = 0 with a force-controlled rigid grip, and its NearNull."""
+    import scipy.sparse as sp
+    mesh = block_mesh(40.0, 40.0, 60.0, *n)
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))
+    grip = bc.rigid_section(mesh.nodes_where(2, 60.0), axis=2, fix_lateral=True)
+    prob = Problem(mesh, bc, matrix=spec_matrix(), fibre_params=[FAST], fibre_of=0)
+    prob.set_force(grip, 0.0)                  # force control: the grip's axial equation is free
+    free, presc, ff, fp, nn = prob._free_partition()
+    _, data, _ = prob.assemble(prob.U, 1e-3, prob._activation(1.0))
+    K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
+    return K, nn
+
+
+def test_nested_dissection_is_a_permutation_that_fills_less_than_mmd():
+    from fullfem.ordering import nested_dissection
+    from fullfem.solver import symmetric_lu
+    K, nn = block_tangent()
+    assert nn.coords.shape == (K.shape[0], 3)
+    perm = nested_dissection(K, nn.coords)
+    assert np.array_equal(np.sort(perm), np.arange(K.shape[0]))
+    # dense rows (here the grip's axial equation, coupled to all 81 grip nodes) go last
+    deg = np.diff(K.tocsr().indptr)
+    assert nested_dissection(K, nn.coords, dense_factor=2.0)[-1] == int(np.argmax(deg))
+    b = np.random.default_rng(3).standard_normal(K.shape[0])
+    lu_nd, lu_mmd = symmetric_lu(K, 0.0, perm), symmetric_lu(K, 0.0)
+    for lu in (lu_nd, lu_mmd):
+        x = lu.solve(b)
+        assert np.linalg.norm(K @ x - b) <= 1e-9 * np.linalg.norm(b)
+    assert lu_nd.nnz < 0.9 * lu_mmd.nnz
+    with pytest.raises(ValueError, match="coords must have shape"):
+        nested_dissection(K, nn.coords[:-1])
+
+
+def test_direct_solvers_use_the_ordering_and_agree(monkeypatch):
+    import fullfem.solver as solver
+    from fullfem.solver import ReusedLUSolver, SuperLUSolver
+    K, nn = block_tangent()
+    monkeypatch.setattr(solver, "ND_MIN_EQ", K.shape[0] - 1)     # keep the test small
+    b = np.random.default_rng(4).standard_normal(K.shape[0])
+    s = SuperLUSolver()
+    x1 = s.solve(K, b, 1e-10, nn)
+    assert s._order.perm is not None                      # nested dissection was used
+    r = ReusedLUSolver()
+    x2 = r.solve(K, b, 1e-10, nn)
+    x3 = r.solve(K * 1.01, b, 1e-10, nn)                  # reused LU preconditions GMRES
+    assert r.n_factor == 1 and r.n_krylov == 1
+    np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-8 * np.abs(x1).max())
+    np.testing.assert_allclose(x3 * 1.01, x1, rtol=0, atol=1e-7 * np.abs(x1).max())

@@ -32,7 +32,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-CURVE_LOADS = (0.03, 0.05, 0.08, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+CURVE_LOADS = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)   # >= 10 loads; p <= 0.05: see the note
 
 
 def peak_rss_mb() -> float:
@@ -50,8 +50,9 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     import numpy as np
     import scipy.sparse.linalg as spla
 
-    from fullfem.bundle import bundle_specimen
+    from fullfem.bundle import bundle_specimen, bundle_surrogate
     from fullfem.protocols import ProtocolError, StepControl
+    from homogenize.extract import TraceError, window_velocity
 
     out = {"preset": preset, "solver": solver, "duration_s": duration_s, "dt_max_s": dt_max_s}
 
@@ -119,6 +120,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     t = time.perf_counter()
     P_iso = spec.isometric_state()
     out.update(P_iso_kPa=P_iso, P_iso_1d_kPa=spec.P_iso_1d_kPa, t_isometric_s=time.perf_counter() - t)
+    surrogate = bundle_surrogate(spec)
     clamps = out.setdefault("clamps", [])
     save()
     t_curve = time.perf_counter()
@@ -138,12 +140,23 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
         tm = df.time_s.to_numpy()
         m = tm >= 0.4 * duration_s
         V = float(-np.polyfit(tm[m], L[m], 1)[0]) if m.sum() >= 2 else float("nan")
+        # against the lumped multi-Hill surrogate (same fibres and area fractions), same window
+        win = (0.02, min(0.05, duration_s))
+        su = surrogate.load_clamp(load, duration_s=duration_s)
+        try:
+            V_fe, V_su = window_velocity(df, *win), window_velocity(su, *win)
+        except TraceError:
+            V_fe = V_su = float("nan")
         ls = spec.problem.linear_solver
         clamps.append({"load_fraction": load, "t_wall_s": tt, "steps": int(len(df) - 1),
                        "newton_iterations": int(df.newton_iterations.sum()),
-                       "V_L0_per_s_late_window": V, "error": err,
+                       "t_assembly_s": float(df.t_assembly_s.sum()), "t_solve_s": float(df.t_solve_s.sum()),
+                       "V_L0_per_s_late_window": V, "window_s": list(win), "V_fe_window_L0_per_s": V_fe,
+                       "V_multi_hill_window_L0_per_s": V_su, "V_rel_error_vs_multi_hill": V_fe / V_su - 1.0,
+                       "error": err,
                        "n_factor_total": getattr(ls, "n_factor", None), "n_krylov_total": getattr(ls, "n_krylov", None)})
-        print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, V={V:.4f}", file=sys.stderr, flush=True)
+        print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, V={V:.4f},"
+              f" vs multi-Hill {100 * (V_fe / V_su - 1):+.2f} %", file=sys.stderr, flush=True)
         save()
     done = [c for c in clamps if "t_wall_s" in c]
     out["t_curve_s"] = time.perf_counter() - t_curve
@@ -164,7 +177,8 @@ def main(argv=None) -> int:
     ap.add_argument("--compare-load", type=float, default=0.3)
     ap.add_argument("--duration", type=float, default=0.1, help="clamp duration, s")
     ap.add_argument("--compare-duration", type=float, default=0.02, help="clamp duration of the solver comparison, s")
-    ap.add_argument("--dt-max", type=float, default=2e-3, help="StepControl.dt_max_s of the clamps")
+    ap.add_argument("--dt-max", type=float, default=5e-3,
+                    help="StepControl.dt_max_s of the clamps (coarse bundle: V within 0.18 %% of dt 1 ms)")
     ap.add_argument("--budget", type=float, default=600.0,
                     help="time budget of the curve, s (no new clamp after it; killed 120 s later)")
     ap.add_argument("--compare-budget", type=float, default=300.0, help="time budget of each solver comparison, s")

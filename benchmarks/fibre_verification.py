@@ -24,23 +24,21 @@ from pathlib import Path
 import numpy as np
 
 from fullfem.protocols import fibre_specimen
-from homogenize.extract import window_velocity
+from homogenize.extract import NoSlackError, TraceError, slack_recovery_time, window_velocity
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
 
 
 def recovery_time(df, P_iso, ramp_s, threshold=0.01):
-    """Time after the ramp until the stress is back above threshold * P_iso (interpolated)."""
-    t, s = df.time_s.to_numpy(), df.stress_kPa.to_numpy()
-    low = np.flatnonzero(s < threshold * P_iso)
-    if low.size == 0:
+    """Time after the ramp until the stress is back above threshold * P_iso (interpolated);
+    0 if the step never took up the SE slack, NaN if the trace ends before the recovery."""
+    try:
+        r = slack_recovery_time(df, P_iso, threshold, reference="release")
+    except NoSlackError:
         return 0.0
-    i = low[-1]
-    if i + 1 >= s.size:
+    except TraceError:
         return float("nan")
-    y = threshold * P_iso
-    tc = t[i] + (y - s[i]) * (t[i + 1] - t[i]) / (s[i + 1] - s[i])
-    return float(tc - ramp_s)
+    return r.t_recovered_s - ramp_s
 
 
 def main(argv=None):

@@ -206,13 +206,14 @@ class Specimen:
         'F'), computed once per specimen and mode and handed to the linear solver at the start
         of every release (None if the solver keeps no factorisation). It saves one
         factorisation per release (22 s on the 'source' bundle) and keeps every release
-        independent of the ones before it."""
+        independent of the ones before it. A release that has to refactor drops the seed
+        (one factorisation in memory at a time); the next release recomputes it."""
         p = self.problem
         factor = getattr(p.linear_solver, "factor", None)
         if factor is None:
             return None
         key = (mode, float(dt_s))
-        if key not in self._seeds:
+        if key not in self._seeds or getattr(self._seeds[key], "lu", 0) is None:   # dropped: refactored
             P_iso = self.isometric_state()
             self._seeds.clear()            # at most one stored factorisation (memory)
             if mode == "F":

@@ -252,14 +252,17 @@ class AutoSolver:
 
     Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py,
     bundle_bench.py), one solve: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
-    with partial pivoting superlu took 106 s at 21k dofs and > 17 min, > 5 GB at 67k,
-    in symmetric mode 4.6 s at 30k (bundle 'medium') and 120 s, 3.2 GB at 81k (bundle
-    'source'), where amg takes ~6 s per Newton iteration at 1.0 GB. Near incompressibility slows SA-AMG (150-300 CG
-    iterations) and active tangents can be indefinite (CG then falls back to FGMRES);
-    the direct LU is exact and robust, so it is kept for the small systems, reused
+    with partial pivoting superlu took 106 s at 21k dofs and > 17 min, > 5 GB at 67k.
+    In symmetric mode with SuperLU's MMD ordering: 4.6 s at 26k (bundle 'medium') and
+    120 s, 3.2 GB at 76k (bundle 'source'); with the nested dissection ordering
+    (:mod:`fullfem.ordering`, used from ``ND_MIN_EQ`` equations) 2.0 s and 22 s, 1.5 GB;
+    amg takes ~6 s per Newton iteration at 76k (near incompressibility: 150-300 CG
+    iterations; active tangents can be indefinite and CG then falls back to FGMRES).
+    The direct LU is exact and robust, so it is used up to ``AUTO_AMG_MIN_EQ``, reused
     across Newton iterations and steps (:class:`ReusedLUSolver`: a 0.1 s load clamp of
     the 'source' fibre takes 2.2 s instead of 6.6 s with a factorisation per iteration,
-    same velocity to 1e-10).
+    same velocity to 1e-10; the 'source' bundle clamp takes one triangular solve per
+    GMRES iteration, 0.15-0.2 s).
     """
 
     name = "auto"
@@ -287,30 +290,52 @@ class AutoSolver:
         return self._big.solve(K, b, tol, near_null)
 
 
+@dataclass
+class LUSeed:
+    """Factors a :class:`ReusedLUSolver` can start from (:meth:`ReusedLUSolver.reset`).
+
+    ``lu`` becomes None when the solver that holds it refactors (only one factorisation is
+    kept in memory); the owner then computes a new seed.
+    """
+
+    lu: object
+    n: int
+    t_factor_s: float
+
+
 class ReusedLUSolver:
     """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
 
     Between load steps of a protocol the tangent changes little, so the LU of an
     earlier tangent (:func:`symmetric_lu`) is an excellent preconditioner: a
     solve then costs a few triangular solves instead of a factorisation. When GMRES
-    does not reach Newton's tolerance ``tol`` within ``max_krylov`` iterations (or
-    the size changes) the current tangent is factored and solved directly.
-    ``n_factor`` and ``n_krylov`` count the two kinds of solve.
+    does not reach Newton's tolerance ``tol`` within its iteration budget (or the
+    size changes) the current tangent is factored and solved directly. The budget is
+    ``max_krylov`` iterations, or more when a factorisation costs more than
+    ``2 * max_krylov`` preconditioned iterations: half the measured cost of a
+    factorisation in iterations (65 on the 'source' bundle, where a factorisation
+    takes 22 s and an iteration 0.17 s). ``n_factor`` and ``n_krylov`` count the two
+    kinds of solve. A solve that needed more than a third of the budget (and more than
+    ``max_krylov``) marks the LU stale and the next solve refactors. At most one
+    factorisation is kept: refactoring drops a seed (:class:`LUSeed`) it started from.
     """
 
     name = "lu_reuse"
 
-    def reset(self, seed=None) -> None:
+    def reset(self, seed: LUSeed | None = None) -> None:
         """Forget the stored factorisation, so that what follows does not depend on the past;
-        or start from ``seed`` (factors returned by :meth:`factor`), so that what follows
-        depends only on the seed."""
-        self._lu, self._n = (None, -1) if seed is None else seed
+        or start from ``seed`` (from :meth:`factor`, still holding its factors), so that
+        what follows depends only on the seed."""
+        self._seed = seed if seed is not None and seed.lu is not None else None
+        self._lu, self._n = (None, -1) if self._seed is None else (seed.lu, seed.n)
+        self._stale = False
 
-    def factor(self, K, near_null=None):
+    def factor(self, K, near_null=None) -> LUSeed:
         """Factor K now (it preconditions the next solves) and return the factors as a seed
         for :meth:`reset`."""
         self._factor(K, near_null)
-        return self._lu, self._n
+        self._seed = LUSeed(self._lu, self._n, self._t_factor)
+        return self._seed
 
     def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
         self.max_krylov = int(max_krylov)
@@ -318,15 +343,31 @@ class ReusedLUSolver:
         self._order = _Ordering()
         self._lu = None
         self._n = -1
+        self._seed = None
+        self._stale = False
+        self._t_factor = 0.0             # s, last factorisation
+        self._t_iteration = np.inf       # s, last preconditioned GMRES iteration
         self.n_factor = 0
         self.n_krylov = 0
         self.last_iterations = 0
 
     def _factor(self, K, near_null=None):
         self._lu = None                          # free the old factors first (peak memory)
+        if self._seed is not None:               # ... including a seed's (its owner refactors)
+            self._seed.lu = None
+            self._seed = None
+        t0 = time.perf_counter()
         self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null))
+        self._t_factor = time.perf_counter() - t0
         self._n = K.shape[0]
         self.n_factor += 1
+
+    def krylov_budget(self) -> int:
+        """GMRES iterations allowed before refactoring (see the class docstring)."""
+        t_f = self._seed.t_factor_s if self._seed is not None and self._lu is self._seed.lu else self._t_factor
+        if not np.isfinite(self._t_iteration) or self._t_iteration <= 0:
+            return self.max_krylov
+        return int(min(300, max(self.max_krylov, 0.5 * t_f / self._t_iteration)))
 
     def _krylov(self, K, b, tol):
         """Right-preconditioned GMRES (K M^-1 y = b, x = M^-1 y, so it sees the true
@@ -334,9 +375,12 @@ class ReusedLUSolver:
         n, lu = K.shape[0], self._lu
         op = spla.LinearOperator((n, n), matvec=lambda y: K @ lu.solve(y), dtype=float)
         its = [0]
-        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=self.max_krylov, maxiter=1,
+        t0 = time.perf_counter()
+        m = self.krylov_budget()
+        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=m, maxiter=1,
                              callback=lambda r: its.__setitem__(0, its[0] + 1), callback_type="pr_norm")
         x = lu.solve(y)
+        self._t_iteration = (time.perf_counter() - t0) / (its[0] + 2)
         self.last_iterations = its[0]
         ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
@@ -346,11 +390,15 @@ class ReusedLUSolver:
         if not np.linalg.norm(b) > 0.0:
             return np.zeros(n)
         tol = max(float(tol), 1e-14)
-        if self._lu is not None and self._n == n:
+        if self._lu is not None and self._n == n and not self._stale:
             x, ok = self._krylov(K, b, tol)
             if ok:
                 self.n_krylov += 1
+                # a solve that needed a third of the budget marks the LU stale: the next
+                # solve refactors instead of paying that again (the tangent has drifted)
+                self._stale = self.last_iterations > max(self.max_krylov, self.krylov_budget() // 3)
                 return x
+        self._stale = False
         self._factor(K, near_null)
         # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed;
         # if even that fails (unsuitable diagonal pivots), the robust direct solve decides

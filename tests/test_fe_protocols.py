@@ -103,3 +103,37 @@ def test_slack_test_reports_stability_and_recovers(fast):
     # the isometric state is stable; compression softens the tangent
     fast.isometric_state()
     assert fast.min_tangent_eigenvalue() > df.attrs["min_tangent_eigenvalue_nN_per_um"]
+
+
+def test_predictor_and_seed_factorisation_do_not_change_the_solution(fast):
+    fast.isometric_state()
+    plain = fast.load_clamp(0.3, duration_s=0.02, ctrl=StepControl(extrapolate=False))
+    pred = fast.load_clamp(0.3, duration_s=0.02)
+    assert pred.newton_iterations.sum() < 0.75 * plain.newton_iterations.sum()
+    np.testing.assert_allclose(pred.length_L0, plain.length_L0, rtol=1e-7)
+    # a release does not depend on what ran before it (here a slack test and its own seed)
+    fast.slack_test(0.1, hold_s=0.005, check_stability=False)
+    again = fast.load_clamp(0.3, duration_s=0.02)
+    assert again.length_L0.to_numpy() == pytest.approx(pred.length_L0.to_numpy(), rel=1e-12)
+
+
+def test_problem_snapshot_restore_tangent_and_element_forces(fast):
+    import dataclasses
+
+    from fullfem.problem import ProblemError
+    p = fast.problem
+    fast.isometric_state()
+    s0 = p.snapshot()
+    K, nn = p.tangent(1e-3, 1.0)
+    assert K.shape == (nn.coords.shape[0],) * 2
+    assert abs(K - K.T).max() <= 1e-10 * abs(K).max()                # consistent tangent is symmetric
+    fe = p.element_forces()
+    f_node = np.zeros_like(p.f_node)
+    np.add.at(f_node, p.mesh.hexes, fe)
+    np.testing.assert_allclose(f_node, p.f_node, rtol=0, atol=1e-9 * abs(p.f_node).max())
+    fast.load_clamp(0.5, duration_s=0.003)
+    assert p.time > 0 and not np.array_equal(p.U, s0.U)
+    p.restore(s0)
+    assert p.time == s0.time and np.array_equal(p.U, s0.U) and np.array_equal(p.lm, s0.lm)
+    with pytest.raises(ProblemError, match="different problem"):
+        p.restore(dataclasses.replace(s0, U=s0.U[:-1]))

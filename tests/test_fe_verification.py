@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fullfem.protocols import fibre_specimen
-from homogenize.extract import window_velocity
+from homogenize.extract import slack_recovery_time, window_velocity
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
 from surrogate.hill import isometric_equilibrium
@@ -58,9 +58,7 @@ def test_slack_test_intercept_equals_the_se_extension(homogeneous):
     dLs, rec = [0.09, 0.12, 0.15], []
     for dL in dLs:
         df = sp.slack_test(dL, hold_s=0.25, check_stability=False)
-        t, s = df.time_s.to_numpy(), df.stress_kPa.to_numpy()
-        i = np.flatnonzero(s < 0.01 * P_iso)[-1]
-        rec.append(np.interp(0.01 * P_iso, s[i:i + 2], t[i:i + 2]) - 1e-3)
+        rec.append(slack_recovery_time(df, P_iso, 0.01, reference="release").t_recovered_s - 1e-3)
     slope, intercept = np.polyfit(rec, dLs, 1)
     lm_iso = isometric_equilibrium(f.packed())[0]
     se_ext = (1 - lm_iso) / (1 + f.k)                                       # SPEC section 7

@@ -32,6 +32,7 @@ import scipy.sparse.linalg as spla
 
 AUTO_AMG_MIN_EQ = 120000
 ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
+SINGLE_MIN_EQ = 40000     # lu_reuse factors in float32 from here (see ReusedLUSolver)
 
 
 class ConvergenceError(RuntimeError):
@@ -47,33 +48,39 @@ class LinearSolverError(RuntimeError):
 
 
 class PermutedLU:
-    """SuperLU factors of ``K[perm][:, perm]`` that solve with ``K`` itself."""
+    """SuperLU factors of ``K[perm][:, perm]`` (float64 or float32) that solve with ``K``
+    itself, in float64."""
 
-    def __init__(self, lu, perm):
-        self.lu, self.perm = lu, perm
+    def __init__(self, lu, perm, dtype=np.float64):
+        self.lu, self.perm, self.dtype = lu, perm, np.dtype(dtype)
         self.nnz = lu.nnz
 
     def solve(self, b):
+        bp = b if self.perm is None else b[self.perm]
+        y = self.lu.solve(bp.astype(self.dtype, copy=False)).astype(np.float64, copy=False)
         if self.perm is None:
-            return self.lu.solve(b)
-        x = np.empty_like(b)
-        x[self.perm] = self.lu.solve(b[self.perm])
+            return y
+        x = np.empty_like(y)
+        x[self.perm] = y
         return x
 
 
-def symmetric_lu(K, diag_pivot_thresh: float = 0.0, perm=None):
+def symmetric_lu(K, diag_pivot_thresh: float = 0.0, perm=None, dtype=np.float64):
     """SuperLU factors of a symmetric K in SymmetricMode (diagonal pivots unless a diagonal is
     below ``diag_pivot_thresh`` times its column maximum).
 
     The ordering is ``perm`` (e.g. :func:`fullfem.ordering.nested_dissection`), kept as
-    given, or SuperLU's MMD on A^T + A when ``perm`` is None. Returns a :class:`PermutedLU`.
+    given, or SuperLU's MMD on A^T + A when ``perm`` is None. ``dtype`` float32 halves the
+    factors' memory (a preconditioner, not a solver: its solves are accurate to ~1e-1 on
+    these ill-conditioned tangents). Returns a :class:`PermutedLU`.
     """
-    if perm is None:
-        return PermutedLU(spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=diag_pivot_thresh,
-                                    options={"SymmetricMode": True}), None)
-    Kp = sp.csr_matrix(K)[perm][:, perm].tocsc()
-    return PermutedLU(spla.splu(Kp, permc_spec="NATURAL", diag_pivot_thresh=diag_pivot_thresh,
-                                options={"SymmetricMode": True}), perm)
+    Kc = sp.csr_matrix(K)
+    if perm is not None:
+        Kc = Kc[perm][:, perm]
+    Kc = Kc.tocsc().astype(dtype, copy=False)
+    lu = spla.splu(Kc, permc_spec="MMD_AT_PLUS_A" if perm is None else "NATURAL",
+                   diag_pivot_thresh=diag_pivot_thresh, options={"SymmetricMode": True})
+    return PermutedLU(lu, perm, dtype)
 
 
 class _Ordering:
@@ -290,6 +297,55 @@ class AutoSolver:
         return self._big.solve(K, b, tol, near_null)
 
 
+def fgmres(matvec, precond, b, tol: float, m: int):
+    """One cycle of right-preconditioned flexible GMRES from x0 = 0.
+
+    Stores the preconditioned vectors z_j = precond(v_j) and returns x = Z y, so the
+    preconditioner need not be linear (a float32 LU rounds its input). Stops after ``m``
+    iterations or when the Arnoldi residual estimate is <= ``tol`` ||b||. Returns
+    ``(x, iterations)``.
+
+    Examples
+    --------
+    >>> A = np.diag([1.0, 2.0, 4.0]); b = np.ones(3)
+    >>> x, k = fgmres(lambda v: A @ v, lambda v: v, b, 1e-12, 3)
+    >>> np.allclose(A @ x, b), k
+    (True, 3)
+    """
+    import scipy.linalg as sla
+    beta = float(np.linalg.norm(b))
+    n = b.size
+    if beta == 0.0:
+        return np.zeros(n), 0
+    V = np.empty((m + 1, n))
+    Z = np.empty((m, n))
+    H = np.zeros((m + 1, m))
+    cs, sn = np.zeros(m), np.zeros(m)
+    g = np.zeros(m + 1)
+    g[0] = beta
+    V[0] = b / beta
+    k = m
+    for j in range(m):
+        Z[j] = precond(V[j])
+        w = matvec(Z[j])
+        for i in range(j + 1):                   # modified Gram-Schmidt
+            H[i, j] = w @ V[i]
+            w -= H[i, j] * V[i]
+        h = float(np.linalg.norm(w))
+        for i in range(j):                       # previous Givens rotations
+            H[i, j], H[i + 1, j] = cs[i] * H[i, j] + sn[i] * H[i + 1, j], -sn[i] * H[i, j] + cs[i] * H[i + 1, j]
+        r = float(np.hypot(H[j, j], h))
+        cs[j], sn[j] = (H[j, j] / r, h / r) if r > 0 else (1.0, 0.0)
+        H[j, j] = r
+        g[j + 1], g[j] = -sn[j] * g[j], cs[j] * g[j]
+        if abs(g[j + 1]) <= tol * beta or h == 0.0:
+            k = j + 1
+            break
+        V[j + 1] = w / h
+    y = sla.solve_triangular(H[:k, :k], g[:k])
+    return Z[:k].T @ y, k
+
+
 @dataclass
 class LUSeed:
     """Factors a :class:`ReusedLUSolver` can start from (:meth:`ReusedLUSolver.reset`).
@@ -316,7 +372,12 @@ class ReusedLUSolver:
     factorisation in iterations (65 on the 'source' bundle, where a factorisation
     takes 22 s and an iteration 0.17 s). ``n_factor`` and ``n_krylov`` count the two
     kinds of solve. A solve that needed more than a third of the budget (and more than
-    ``max_krylov``) marks the LU stale and the next solve refactors. At most one
+    ``max_krylov``) marks the LU stale and the next solve refactors. From
+    ``single_min_eq`` equations (default ``SINGLE_MIN_EQ``) the factors are float32:
+    measured on the 'source' bundle, a clamp tangent preconditioned by the seed LU needs
+    the same GMRES iterations (3/7/9/12 for 1e-2/1e-4/1.7e-5/1e-6) in float32 as in
+    float64, each 22 % faster, the factorisation takes 12 s instead of 22 s and half the
+    memory; GMRES refines to float64 accuracy. At most one
     factorisation is kept: refactoring drops a seed (:class:`LUSeed`) it started from.
     """
 
@@ -337,9 +398,10 @@ class ReusedLUSolver:
         self._seed = LUSeed(self._lu, self._n, self._t_factor)
         return self._seed
 
-    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3):
+    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None):
         self.max_krylov = int(max_krylov)
         self.diag_pivot_thresh = float(diag_pivot_thresh)
+        self.single_min_eq = SINGLE_MIN_EQ if single_min_eq is None else int(single_min_eq)
         self._order = _Ordering()
         self._lu = None
         self._n = -1
@@ -357,7 +419,8 @@ class ReusedLUSolver:
             self._seed.lu = None
             self._seed = None
         t0 = time.perf_counter()
-        self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null))
+        dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
+        self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
         self._t_factor = time.perf_counter() - t0
         self._n = K.shape[0]
         self.n_factor += 1
@@ -367,21 +430,14 @@ class ReusedLUSolver:
         t_f = self._seed.t_factor_s if self._seed is not None and self._lu is self._seed.lu else self._t_factor
         if not np.isfinite(self._t_iteration) or self._t_iteration <= 0:
             return self.max_krylov
-        return int(min(300, max(self.max_krylov, 0.5 * t_f / self._t_iteration)))
+        return int(min(100, max(self.max_krylov, 0.5 * t_f / self._t_iteration)))
 
     def _krylov(self, K, b, tol):
-        """Right-preconditioned GMRES (K M^-1 y = b, x = M^-1 y, so it sees the true
-        residual) from x0 = M^-1 b; returns (x, converged)."""
-        n, lu = K.shape[0], self._lu
-        op = spla.LinearOperator((n, n), matvec=lambda y: K @ lu.solve(y), dtype=float)
-        its = [0]
+        """Flexible GMRES (:func:`fgmres`) preconditioned by the stored LU; returns (x, converged)."""
         t0 = time.perf_counter()
-        m = self.krylov_budget()
-        y, info = spla.gmres(op, b, x0=b.copy(), rtol=tol, atol=0.0, restart=m, maxiter=1,
-                             callback=lambda r: its.__setitem__(0, its[0] + 1), callback_type="pr_norm")
-        x = lu.solve(y)
-        self._t_iteration = (time.perf_counter() - t0) / (its[0] + 2)
-        self.last_iterations = its[0]
+        x, its = fgmres(lambda v: K @ v, self._lu.solve, b, tol, self.krylov_budget())
+        self._t_iteration = (time.perf_counter() - t0) / max(its, 1)
+        self.last_iterations = its
         ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
 

@@ -257,3 +257,16 @@ def test_direct_solvers_use_the_ordering_and_agree(monkeypatch):
     assert r.n_factor == 1 and r.n_krylov == 1
     np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-8 * np.abs(x1).max())
     np.testing.assert_allclose(x3 * 1.01, x1, rtol=0, atol=1e-7 * np.abs(x1).max())
+
+
+def test_single_precision_lu_preconditions_to_double_accuracy():
+    from fullfem.solver import ReusedLUSolver, symmetric_lu
+    K, nn = block_tangent()
+    b = np.random.default_rng(5).standard_normal(K.shape[0])
+    lu32 = symmetric_lu(K, 0.0, None, np.float32)
+    x32 = lu32.solve(b)
+    assert x32.dtype == np.float64 and np.linalg.norm(K @ x32 - b) > 1e-9 * np.linalg.norm(b)
+    r = ReusedLUSolver(single_min_eq=1)                        # float32 factors at any size
+    x = r.solve(K, b, 1e-10, nn)
+    assert r._lu.dtype == np.float32
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)

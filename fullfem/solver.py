@@ -268,8 +268,8 @@ class AutoSolver:
     The direct LU is exact and robust, so it is used up to ``AUTO_AMG_MIN_EQ``, reused
     across Newton iterations and steps (:class:`ReusedLUSolver`: a 0.1 s load clamp of
     the 'source' fibre takes 2.2 s instead of 6.6 s with a factorisation per iteration,
-    same velocity to 1e-10; the 'source' bundle clamp takes one triangular solve per
-    GMRES iteration, 0.15-0.2 s).
+    same velocity to 1e-10; on the 'source' bundle a GMRES iteration costs one float32
+    triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s).
     """
 
     name = "auto"

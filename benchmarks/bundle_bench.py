@@ -112,7 +112,6 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
             del lu
             save()
         del K
-        p.set_ce_state(1.0)
     if not loads:                    # a factorisation-only configuration
         out["t_total_s"] = time.perf_counter() - t0
         save()

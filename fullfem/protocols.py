@@ -133,7 +133,7 @@ class Specimen:
                                               for p in self.fibre_params]) / vol.sum())
         self._iso = None
         self._seeds = {}
-        self._rest = self._snapshot()            # undeformed, SE slack (lm = 1), no forces
+        self._rest = self.problem.snapshot()            # undeformed, SE slack (lm = 1), no forces
 
     def eccentric_capacity_kPa(self) -> float:
         """Largest nominal stress the CEs can ever hold, sum over types of phi P0 f_len (kPa)."""
@@ -143,12 +143,6 @@ class Specimen:
         return float(sum(f * p.P0_kPa * p.fv_ecc_max for f, p in zip(phi, self.fibre_params)))
 
     # ---------------------------------------------------------------- state
-    def _snapshot(self):
-        return self.problem.snapshot()
-
-    def _restore(self, snap):
-        self.problem.restore(snap)
-
     def isometric_state(self, tol: float = 1e-10):
         """Set the isometric steady state at L0 (grip at u = 0, full activation).
 
@@ -168,7 +162,8 @@ class Specimen:
             def step(dt, t):
                 for cut in range(7):
                     try:
-                        return dt, p.step(dt, 1.0).record.iterations
+                        p.step(dt, 1.0)
+                        return dt
                     except ConvergenceError as e:
                         if cut == 6:
                             raise ProtocolError(f"{self.name}: isometric state: step at t = {t:.6g} s"
@@ -181,11 +176,11 @@ class Specimen:
             # puts the full isochoric fibre prestress on the undeformed body, whose tangent is
             # indefinite there (smallest eigenvalue -50 nN/um on the bundle meshes): Newton
             # then needed 20 damped iterations on 'medium' and stalled on 'source'.
-            self._restore(self._rest)
+            self.problem.restore(self._rest)
             p.set_displacement(self.grip, 0.0)
             dt, F_old, t = 1e-3, None, 0.0
             while True:
-                dt, _ = step(dt, t)
+                dt = step(dt, t)
                 t += dt
                 F = p.reaction(self.grip)
                 if F_old is not None and abs(F - F_old) <= tol * abs(F) and dt >= 10.0:
@@ -196,8 +191,8 @@ class Specimen:
                 F_old = F
                 dt = min(3.0 * dt, 1e4)       # L-stable: long steps jump to the steady state
             p.time = 0.0
-            self._iso = (self._snapshot(), F / self.area_um2)
-        self._restore(self._iso[0])
+            self._iso = (self.problem.snapshot(), F / self.area_um2)
+        self.problem.restore(self._iso[0])
         self.problem.set_displacement(self.grip, 0.0)
         return self._iso[1]
 
@@ -343,7 +338,7 @@ class Specimen:
                   ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
         """Isometric activation from rest (SE slack, CE at lm = 1): f_a rises from t = 0."""
         ctrl = ctrl or StepControl(dt0_s=1e-3, dt_max_s=0.05)
-        self._restore(self._rest)
+        self.problem.restore(self._rest)
         S = float(np.mean([f.S_per_s for f in self.fibre_params]))
         a = lambda t: hill.activation(t, 0.0, math.inf, S, 0.0, activation)
         df = self._march(duration_s, lambda t: ("u", 0.0), a, ctrl, what="isometric", vtu=vtu_dir)

@@ -36,6 +36,18 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _finish_velocity_plot(fig, ax, path, ylabel, title, legend_size):
+    """Axes from 0 against shortening velocity, labels, legend; save."""
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.set_xlabel("shortening velocity V (L0/s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=legend_size)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def load_clamp_traces(path, traces, levels):
     plt = _plt()
     fig, axes = plt.subplots(1, len(levels), figsize=(4.2 * len(levels), 3.6), squeeze=False)
@@ -88,14 +100,7 @@ def force_velocity(path, fv, fits, models, ref, P_iso):
         w_f, w_s = phi["fast"] / (phi["fast"] + phi["slow"]), phi["slow"] / (phi["fast"] + phi["slow"])
         ax.plot(V, w_f * _curve(ff, V) + w_s * _curve(fs, V), "k:", lw=1.5,
                 label=f"mean of fast and slow fits (area-weighted, {100 * w_s:.1f} % slow)")
-    ax.set_xlim(left=0)
-    ax.set_ylim(bottom=0)
-    ax.set_xlabel("shortening velocity V (L0/s)")
-    ax.set_ylabel("stress P (kPa)")
-    ax.set_title("force-velocity (squares: isometric)", fontsize=10)
-    ax.legend(fontsize=6.5)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _finish_velocity_plot(fig, ax, path, "stress P (kPa)", "force-velocity (squares: isometric)", 6.5)
 
 
 def power_velocity(path, fv, fits, models, ref):
@@ -116,14 +121,8 @@ def power_velocity(path, fv, fits, models, ref):
         ax.plot([f.Vopt_L0_per_s], [Popt], "*", color=c, ms=12,
                 label=f"{lev}: Vopt {f.Vopt_L0_per_s:.3f} L0/s, Pmax {Popt:.2f} kPa L0/s")
         ax.axvline(f.Vopt_L0_per_s, color=c, ls=":", lw=0.8)
-    ax.set_xlim(left=0)
-    ax.set_ylim(bottom=0)
-    ax.set_xlabel("shortening velocity V (L0/s)")
-    ax.set_ylabel("power P V (kPa L0/s)")
-    ax.set_title("power-velocity (stars: optimum of the fitted curve)", fontsize=10)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return _save(fig, path)
+    return _finish_velocity_plot(fig, ax, path, "power P V (kPa L0/s)",
+                                 "power-velocity (stars: optimum of the fitted curve)", 7)
 
 
 def slack(path, sl, slack_fit_rows):

@@ -1,6 +1,11 @@
 """Surrogate benchmark: steady-stress throughput, 1D load clamp time, CE updates per second.
 
-Run: ``python benchmarks/surrogate_bench.py [--n 2000000] [--repeats 7] [--out FILE]``.
+Steady stress: ``surrogate.batch.steady_stress_units`` (the vectorised path of
+``surrogate.steady_fast``) on 2e6 random inputs (stretch 0.8-1.2, velocity -1...0.5 L0/s,
+activation 0-1, fast and slow units mixed), and the scalar reference solver
+``surrogate.hill.steady_unit`` on the same inputs in the same run.
+
+Run: ``python benchmarks/surrogate_bench.py [--n 2000000] [--repeats 15] [--out FILE]``.
 Prints the figures (medians of the repeats) and writes them as JSON
 (default benchmarks/out/surrogate_bench.json). Also runs the 1e6-input property
 check of the CE update. Numba threads: all cores (set NUMBA_NUM_THREADS to change).
@@ -36,7 +41,7 @@ def median_time(fn, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n", type=int, default=2_000_000, help="evaluations per batch")
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "surrogate_bench.json"))
     a = ap.parse_args(argv)
     ps = load_parameter_set()
@@ -47,9 +52,18 @@ def main(argv=None):
     idx = rng.integers(0, 2, n)
     out = np.empty(n)
     t_steady = median_time(lambda: steady_stress_units(lf, v, act, P, idx, out), a.repeats)
+    from numba import njit, prange
+    from surrogate.hill import steady_unit
+
+    @njit(parallel=True)
+    def steady_reference(lf, v, a, P, idx, out):       # the scalar solver, for the ratio
+        for i in prange(lf.shape[0]):
+            out[i] = steady_unit(lf[i], v[i], a[i], P[idx[i]])[0]
+    ref = np.empty(n)
+    t_steady_ref = median_time(lambda: steady_reference(lf, v, act, P, idx, ref), a.repeats)
+    steady_max_rel_diff = float(np.max(np.abs(out - ref) / np.maximum(np.abs(ref), 1.0)))
 
     lf2, lm2, dt2, a2 = random_inputs(n, 1)
-    from numba import njit, prange
     from surrogate.hill import ce_update
 
     @njit(parallel=True)
@@ -75,6 +89,8 @@ def main(argv=None):
     res = {
         "threads": numba.get_num_threads(), "cpu_count": os.cpu_count(), "n": n,
         "steady_stress_unit_evals_per_s": n / t_steady,
+        "steady_stress_unit_evals_per_s_scalar_reference_solver": n / t_steady_ref,
+        "steady_stress_max_rel_diff_vs_reference": steady_max_rel_diff,
         "ce_updates_per_s_random_inputs": n / t_ce,
         "ce_updates_per_s_near_operating_point": n / t_ce_op,
         "load_clamp_1d_ms_single_unit_1000_steps": 1e3 * t_clamp,

@@ -39,27 +39,10 @@ from typing import Sequence
 import numpy as np
 from numba import njit, prange
 
-from .hill import ce_rate, ce_update, steady_unit
+from .hill import ce_rate, ce_update
 from .params import FibreParams, ParameterError, pack
+from .steady_fast import steady_stress_units
 from .timestep import solve_stretch_for_stress
-
-
-@njit(parallel=True, cache=True)
-def steady_stress_units(lf, v, a, P, idx, out):
-    """out[i] = steady stress (kPa) of unit type idx[i] at (lf[i], v[i], a[i])."""
-    for i in prange(lf.shape[0]):
-        out[i] = steady_unit(lf[i], v[i], a[i], P[idx[i]])[0]
-    return out
-
-
-@njit(parallel=True, cache=True)
-def _steady_bundles(lf, v, a, P, phi, out):
-    for b in prange(lf.shape[0]):
-        s = 0.0
-        for j in range(P.shape[0]):
-            s += phi[b, j] * steady_unit(lf[b], v[b], a[b], P[j])[0]
-        out[b] = s
-    return out
 
 
 @njit(parallel=True, cache=True)
@@ -143,10 +126,12 @@ class MuscleBatch:
 
     def steady_stress(self, length_L0, velocity_L0_per_s, activation) -> np.ndarray:
         """Steady bundle stress (kPa) at stretch, lengthening velocity (L0/s) and activation."""
-        out = np.empty(self.n_bundles)
-        return _steady_bundles(self._vec("length_L0", length_L0),
-                               self._vec("velocity_L0_per_s", velocity_L0_per_s),
-                               self._act(activation), self.P, self.phi, out)
+        B, n = self.phi.shape
+        rep = [np.repeat(x, n) for x in (self._vec("length_L0", length_L0),
+                                         self._vec("velocity_L0_per_s", velocity_L0_per_s),
+                                         self._act(activation))]
+        units = steady_stress_units(*rep, self.P, np.tile(np.arange(n), B), np.empty(B * n))
+        return np.einsum("bj,bj->b", self.phi, units.reshape(B, n))
 
     def ce_rate(self, lambda_m, length_L0, activation) -> np.ndarray:
         """d(lambda_m)/dt (1/s), shape (B, n): the explicit state-derivative form."""

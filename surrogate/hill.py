@@ -169,9 +169,10 @@ def ce_update(lf, lm_old, dt, a, p):
     --------
     >>> from surrogate.params import load_fibre_params
     >>> p = load_fibre_params()["fast"].packed()
-    >>> lm, s, ds, it = ce_update(1.0, 0.9031, 1.0, 1.0, p)
-    >>> round(s / 145.0, 3)
-    0.998
+    >>> lm0, s0 = isometric_equilibrium(p)          # steady isometric state at lf = 1
+    >>> lm, s, ds, it = ce_update(1.0, lm0, 1e-3, 1.0, p)
+    >>> abs(lm - lm0) < 1e-12, round(s / 145.0, 4)
+    (True, 0.9979)
     """
     x, stress, dstress, iters = ce_increment(lf, lm_old, dt, a, p)
     return lm_old + x, stress, dstress, iters

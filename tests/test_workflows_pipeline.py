@@ -88,6 +88,9 @@ def test_manifest(serial_run):
     assert m["versions"]["numpy"] and m["versions"]["dask"]
     assert {"fe_sweep", "homogenise_surrogate_crossval", "pipeline_total"} <= set(m["stages_wall_s"])
     assert m["fe_cases"]["computed"] == 13 and m["fe_cases"]["failed"] == {}
+    peaks = m["fe_cases"]["case_peak_rss_MiB"]
+    assert len(peaks) == 13 and all(20 < x < 4000 for x in peaks.values())
+    assert m["fe_cases"]["peak_rss_MiB_largest_case"] == max(peaks.values())
     assert m["config"]["fibre_loads"] == [0.2, 0.5, 0.8]
 
 

@@ -117,10 +117,35 @@ def specimen(case: dict):
     return sp
 
 
+def _reset_peak_rss() -> bool:
+    """Reset this process's resident-memory high-water mark (Linux); False where unsupported."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process, MiB (since the last reset on Linux)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def execute_case(case: dict) -> dict:
     """Run one case (in a worker or in this process). Never raises: returns a dict with
-    ``ok``, ``frame`` (DataFrame) / ``error``, ``attrs`` and ``wall_s``."""
+    ``ok``, ``frame`` (DataFrame) / ``error``, ``attrs``, ``wall_s`` and ``peak_rss_mib``
+    (the case's own peak where the OS can reset the mark, else the process's)."""
     _setup_env()
+    _reset_peak_rss()
     t0 = time.perf_counter()
     try:
         from fullfem.protocols import StepControl
@@ -153,10 +178,12 @@ def execute_case(case: dict) -> dict:
                      isometric_wall_s=t_iso, worker_pid=os.getpid())
         if hasattr(sp, "area_fraction_by_type"):
             attrs.update({f"area_fraction[{t}]": v for t, v in sp.area_fraction_by_type().items()})
-        return {"ok": True, "frame": df, "attrs": attrs, "wall_s": time.perf_counter() - t0}
+        attrs["peak_rss_MiB"] = peak_rss_mib()
+        return {"ok": True, "frame": df, "attrs": attrs, "wall_s": time.perf_counter() - t0,
+                "peak_rss_mib": attrs["peak_rss_MiB"]}
     except Exception as e:  # noqa: BLE001  (reported per case; the sweep goes on)
         return {"ok": False, "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(),
-                "wall_s": time.perf_counter() - t0}
+                "wall_s": time.perf_counter() - t0, "peak_rss_mib": peak_rss_mib()}
 
 
 # ----------------------------------------------------------------------------- store
@@ -225,11 +252,14 @@ class SweepReport:
     failed: dict = field(default_factory=dict)        # case name -> error
     wall_s: float = 0.0
     case_wall_s: dict = field(default_factory=dict)   # case name -> worker wall time
+    case_peak_rss_mib: dict = field(default_factory=dict)   # case name -> worker peak memory
 
     def to_dict(self) -> dict:
+        peaks = [x for x in self.case_peak_rss_mib.values() if x == x]
         return {"computed": len(self.computed), "skipped": len(self.skipped),
                 "failed": dict(self.failed), "wall_s": self.wall_s,
-                "case_wall_s": self.case_wall_s}
+                "peak_rss_MiB_largest_case": max(peaks) if peaks else None,
+                "case_wall_s": self.case_wall_s, "case_peak_rss_MiB": self.case_peak_rss_mib}
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -278,6 +308,7 @@ def run_cases(cases: list[dict], store: CaseStore, *, workers: int | None = None
         n = case_name(c)
         store.save(c, res)
         rep.case_wall_s[n] = res["wall_s"]
+        rep.case_peak_rss_mib[n] = res.get("peak_rss_mib", math.nan)
         if res["ok"]:
             rep.computed.append(n)
         else:

@@ -127,6 +127,8 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
         if clamps and time.perf_counter() - t0 > time_budget_s:      # the first clamp always runs
             clamps.append({"load_fraction": load, "skipped": "time budget"})
             continue
+        ls = spec.problem.linear_solver
+        counts0 = [getattr(ls, c, 0) for c in ("n_factor", "n_krylov", "n_krylov_iterations")]
         t = time.perf_counter()
         phase[0] = f"clamp {load}"
         try:
@@ -146,15 +148,17 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
             V_fe, V_su = window_velocity(df, *win), window_velocity(su, *win)
         except TraceError:
             V_fe = V_su = float("nan")
-        ls = spec.problem.linear_solver
+        counts = [getattr(ls, c, 0) - c0 for c, c0 in zip(("n_factor", "n_krylov", "n_krylov_iterations"), counts0)]
         clamps.append({"load_fraction": load, "t_wall_s": tt, "steps": int(len(df) - 1),
                        "newton_iterations": int(df.newton_iterations.sum()),
                        "t_assembly_s": float(df.t_assembly_s.sum()), "t_solve_s": float(df.t_solve_s.sum()),
                        "V_L0_per_s_late_window": V, "window_s": list(win), "V_fe_window_L0_per_s": V_fe,
                        "V_multi_hill_window_L0_per_s": V_su, "V_rel_error_vs_multi_hill": V_fe / V_su - 1.0,
                        "error": err,
-                       "n_factor_total": getattr(ls, "n_factor", None), "n_krylov_total": getattr(ls, "n_krylov", None)})
-        print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, V={V:.4f},"
+                       "factorisations": counts[0], "krylov_only_solves": counts[1],
+                       "krylov_iterations": counts[2]})
+        print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, {int(df.newton_iterations.sum())} Newton"
+              f" its, {counts[0]} factorisations, {counts[2]} GMRES its, V={V:.4f},"
               f" vs multi-Hill {100 * (V_fe / V_su - 1):+.2f} %", file=sys.stderr, flush=True)
         save()
     done = [c for c in clamps if "t_wall_s" in c]

@@ -282,6 +282,21 @@ class AutoSolver:
         """Forget reusable state, or start from ``seed`` (see :meth:`ReusedLUSolver.reset`)."""
         self._lu.reset(seed)
 
+    @property
+    def n_factor(self) -> int:
+        """Factorisations so far (of the LU path; see :class:`ReusedLUSolver`)."""
+        return self._lu.n_factor
+
+    @property
+    def n_krylov(self) -> int:
+        """Solves done by preconditioned GMRES alone so far (LU path)."""
+        return self._lu.n_krylov
+
+    @property
+    def n_krylov_iterations(self) -> int:
+        """Preconditioned GMRES iterations so far (LU path)."""
+        return self._lu.n_krylov_iterations
+
     def factor(self, K, near_null=None):
         """A seed for :meth:`reset` (LU factors) if K is solved by the LU, else None."""
         return self._lu.factor(K, near_null) if K.shape[0] < AUTO_AMG_MIN_EQ else None
@@ -365,14 +380,18 @@ class ReusedLUSolver:
     Between load steps of a protocol the tangent changes little, so the LU of an
     earlier tangent (:func:`symmetric_lu`) is an excellent preconditioner: a
     solve then costs a few triangular solves instead of a factorisation. When GMRES
-    does not reach Newton's tolerance ``tol`` within its iteration budget (or the
-    size changes) the current tangent is factored and solved directly. The budget is
-    ``max_krylov`` iterations, or more when a factorisation costs more than
-    ``2 * max_krylov`` preconditioned iterations: half the measured cost of a
-    factorisation in iterations (65 on the 'source' bundle, where a factorisation
-    takes 22 s and an iteration 0.17 s). ``n_factor`` and ``n_krylov`` count the two
-    kinds of solve. A solve that needed more than a third of the budget (and more than
-    ``max_krylov``) marks the LU stale and the next solve refactors. From
+    does not reach Newton's tolerance ``tol`` within ``max_krylov`` iterations (or the
+    size changes) the current tangent is factored and solved directly. ``n_factor`` and
+    ``n_krylov`` count the two kinds of solve, ``n_krylov_iterations`` the GMRES
+    iterations. The next solve refactors (the LU is *stale*) when a solve needed more
+    than ``stale_iterations``, or when the iterations beyond those of the first solve
+    with this LU add up to ``factor_cost_iterations``, the cost of a factorisation in
+    GMRES iterations (rent or buy, :meth:`_drifted`; measured: ~30 on the 'coarse'
+    bundle, 40-60 on 'medium' and 'source'). The decisions count iterations, not
+    seconds, so that results do not depend on the machine's speed or load. Measured on
+    the 'medium' bundle, 0.1 s clamps: p = 0.1 443 -> 277 GMRES iterations (2 -> 3
+    factorisations), 59 -> 49 s; p = 0.2 396 -> 179, 43 -> 36 s; p = 0.6 unchanged
+    (109). From
     ``single_min_eq`` equations (default ``SINGLE_MIN_EQ``) the factors are float32:
     measured on the 'source' bundle, a clamp tangent preconditioned by the seed LU needs
     the same GMRES iterations (3/7/9/12 for 1e-2/1e-4/1.7e-5/1e-6) in float32 as in
@@ -390,6 +409,8 @@ class ReusedLUSolver:
         self._seed = seed if seed is not None and seed.lu is not None else None
         self._lu, self._n = (None, -1) if self._seed is None else (seed.lu, seed.n)
         self._stale = False
+        self._excess_its = 0
+        self._baseline_its = None
 
     def factor(self, K, near_null=None) -> LUSeed:
         """Factor K now (it preconditions the next solves) and return the factors as a seed
@@ -398,8 +419,11 @@ class ReusedLUSolver:
         self._seed = LUSeed(self._lu, self._n, self._t_factor)
         return self._seed
 
-    def __init__(self, max_krylov: int = 20, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None):
+    def __init__(self, max_krylov: int = 45, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None,
+                 stale_iterations: int = 20, factor_cost_iterations: int = 60):
         self.max_krylov = int(max_krylov)
+        self.stale_iterations = int(stale_iterations)
+        self.factor_cost_iterations = int(factor_cost_iterations)
         self.diag_pivot_thresh = float(diag_pivot_thresh)
         self.single_min_eq = SINGLE_MIN_EQ if single_min_eq is None else int(single_min_eq)
         self._order = _Ordering()
@@ -408,9 +432,11 @@ class ReusedLUSolver:
         self._seed = None
         self._stale = False
         self._t_factor = 0.0             # s, last factorisation
-        self._t_iteration = np.inf       # s, last preconditioned GMRES iteration
+        self._excess_its = 0             # GMRES iterations beyond the baseline since the LU was made
+        self._baseline_its = None        # GMRES iterations of the first solve with this LU
         self.n_factor = 0
         self.n_krylov = 0
+        self.n_krylov_iterations = 0     # preconditioned GMRES iterations, all solves
         self.last_iterations = 0
 
     def _factor(self, K, near_null=None):
@@ -424,22 +450,29 @@ class ReusedLUSolver:
         self._t_factor = time.perf_counter() - t0
         self._n = K.shape[0]
         self.n_factor += 1
-
-    def krylov_budget(self) -> int:
-        """GMRES iterations allowed before refactoring (see the class docstring)."""
-        t_f = self._seed.t_factor_s if self._seed is not None and self._lu is self._seed.lu else self._t_factor
-        if not np.isfinite(self._t_iteration) or self._t_iteration <= 0:
-            return self.max_krylov
-        return int(min(100, max(self.max_krylov, 0.5 * t_f / self._t_iteration)))
+        self._excess_its = 0
+        self._baseline_its = None
 
     def _krylov(self, K, b, tol):
         """Flexible GMRES (:func:`fgmres`) preconditioned by the stored LU; returns (x, converged)."""
-        t0 = time.perf_counter()
-        x, its = fgmres(lambda v: K @ v, self._lu.solve, b, tol, self.krylov_budget())
-        self._t_iteration = (time.perf_counter() - t0) / max(its, 1)
+        x, its = fgmres(lambda v: K @ v, self._lu.solve, b, tol, self.max_krylov)
         self.last_iterations = its
+        self.n_krylov_iterations += its
         ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
+
+    def _drifted(self) -> bool:
+        """Should the next solve refactor? Yes when the last solve needed more than
+        ``stale_iterations``, or (rent or buy) when the iterations beyond those of the
+        first solve with this LU have added up to ``factor_cost_iterations``: a tangent
+        that has drifted from the factored one (e.g. slow fibres whose SE went slack after
+        a light-load release) then costs at most about twice the best choice made in
+        hindsight."""
+        its = self.last_iterations
+        if self._baseline_its is None:
+            self._baseline_its = max(2, its)
+        self._excess_its += max(0, its - self._baseline_its)
+        return its > self.stale_iterations or self._excess_its > self.factor_cost_iterations
 
     def solve(self, K, b, tol, near_null=None):
         n = K.shape[0]
@@ -450,9 +483,7 @@ class ReusedLUSolver:
             x, ok = self._krylov(K, b, tol)
             if ok:
                 self.n_krylov += 1
-                # a solve that needed a third of the budget marks the LU stale: the next
-                # solve refactors instead of paying that again (the tangent has drifted)
-                self._stale = self.last_iterations > max(self.max_krylov, self.krylov_budget() // 3)
+                self._stale = self._drifted()
                 return x
         self._stale = False
         self._factor(K, near_null)

@@ -270,3 +270,34 @@ def test_single_precision_lu_preconditions_to_double_accuracy():
     x = r.solve(K, b, 1e-10, nn)
     assert r._lu.dtype == np.float32
     assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+
+
+def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
+    """Rent or buy: GMRES iterations beyond the first solve's, summed since the LU was made,
+    trigger a refactorisation when they exceed the factorisation's cost in iterations; a
+    single solve above ``stale_iterations`` does at once. Counts only: deterministic."""
+    from fullfem.solver import ReusedLUSolver
+    K, nn = block_tangent()
+    b = np.random.default_rng(6).standard_normal(K.shape[0])
+
+    def run(seq, **kw):
+        r = ReusedLUSolver(**kw)
+        r.solve(K, b, 1e-10, nn)
+        its = iter(seq)
+
+        def fake_krylov(K_, b_, tol):
+            r.last_iterations = next(its)
+            return np.zeros_like(b_), True
+        monkeypatch.setattr(r, "_krylov", fake_krylov)
+        stale = []
+        for _ in seq[:-1]:
+            r.solve(K, b, 1e-8, nn)
+            stale.append(r._stale)
+        n = r.n_factor
+        r.solve(K, b, 1e-8, nn)                    # after a stale flag: refactors, count reset
+        assert r.n_factor == n + stale[-1] and (not stale[-1] or r._excess_its == 0)
+        return stale
+    # baseline 3, then 10 extra iterations per solve: 10, 20, 30, 40 > 35
+    assert run([3, 13, 13, 13, 13, 3], factor_cost_iterations=35) == [False] * 4 + [True]
+    assert run([3, 21, 3], stale_iterations=20) == [False, True]
+    assert run([5, 5, 5, 5, 5], factor_cost_iterations=0) == [False] * 4

@@ -49,6 +49,10 @@ class ProtocolError(RuntimeError):
         self.info = info
 
 
+# Growth of the isometric-state steps (from 1 ms to 1e4 s); see Specimen.isometric_state.
+ISOMETRIC_DT_GROWTH = 30.0
+
+
 @dataclass
 class StepControl:
     """Adaptive time stepping: dt starts at ``dt0_s``, grows by ``grow`` when Newton took at
@@ -147,10 +151,11 @@ class Specimen:
         """Set the isometric steady state at L0 (grip at u = 0, full activation).
 
         Returns the FE isometric nominal stress P_iso (kPa). The state is reached by
-        backward-Euler steps of geometrically growing dt (1 ms, x3 per step, to 1e4 s;
-        L-stable, so the long steps damp the slow isometric transient) of the activation
-        from rest, until the grip force changes by less than ``tol``
-        (relative). With the SPEC's isochoric fibre stretch the body is not
+        backward-Euler steps of geometrically growing dt (1 ms, x ``ISOMETRIC_DT_GROWTH``
+        per step, to 1e4 s; L-stable, so the long steps damp the slow isometric transient;
+        a step that fails is cut back) of the activation from rest, until the grip force
+        changes by less than ``tol`` (relative). Growth x30 instead of x3: 'medium' bundle
+        48 -> 31 s, 'source' fibre 2.2 -> 1.2 s, same P_iso to 1e-8. With the SPEC's isochoric fibre stretch the body is not
         undeformed at this state: the deviatoric fibre stress dilates the nearly
         incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once, reused by every
         release.
@@ -189,7 +194,7 @@ class Specimen:
                     raise ProtocolError(f"{self.name}: no isometric steady state after {t:.3g} s",
                                         pd.DataFrame(), {"force_nN": F})
                 F_old = F
-                dt = min(3.0 * dt, 1e4)       # L-stable: long steps jump to the steady state
+                dt = min(ISOMETRIC_DT_GROWTH * dt, 1e4)   # L-stable: long steps jump to the steady state
             p.time = 0.0
             self._iso = (self.problem.snapshot(), F / self.area_um2)
         self.problem.restore(self._iso[0])

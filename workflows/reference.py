@@ -9,11 +9,17 @@ Check a run against them (what the test suite does)::
     python -m workflows.reference --check [RUN_DIR]
 
 Without RUN_DIR the quick preset is run serially into a temporary folder first.
-Tolerances (:data:`TOLERANCES`): 1e-6 relative on every number by default,
-1e-4 on standard errors and fit-quality figures, which amplify round-off, and an
-absolute floor on the cross-validation differences (cancellation); the
-numbers are deterministic on one machine (serial scatter, direct solver) and
-differ across machines only by floating-point contraction.
+Tolerances (:data:`TOLERANCES`, each with its reason): 1e-6 relative on every number
+by default, 1e-4 on standard errors and fit-quality figures, which amplify small
+changes of the data, 1e-5 and an absolute floor on the cross-validation differences
+(cancellation) and on threshold-crossing times. The numbers are deterministic on one
+machine (serial scatter; the reused-LU solver decides by iteration counts, not time).
+Across machines they can differ by floating-point contraction; where that flips a
+discrete decision (a Newton iteration count that sets the next time step, the first
+settled sample of a velocity window), a light-load velocity can move by up to ~1e-3
+(measured: the quick run with an exact direct solve at every Newton iteration instead
+of the reused LU moved the bundle's V at p = 0.1 and 0.25 by 1.4e-3, its fitted Vmax by
+1.8e-3, and nothing else by more than 1e-7). Compare across machines with rtol ~2e-3.
 """
 from __future__ import annotations
 
@@ -29,12 +35,20 @@ from homogenize.tables import compare_tables
 REFERENCE_DIR = Path(__file__).resolve().parent.parent / "data" / "reference"
 TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit")
 TOLERANCES = {
+    # primary results: the FE states are converged to a relative residual of 1e-8, and a
+    # change of the solution path (linear solver, isometric step sequence) moves them by
+    # ~1e-8 relative
     "*": (1e-6, 1e-12),
     "*_se": (1e-4, 1e-12), "*_se_L0_per_s": (1e-4, 1e-12),
+    # fit quality: sums of squared residuals that are ~1e-3 of the data, so a 1e-8 relative
+    # change of the data moves them by ~1e-5 relative
+    "chi_square": (1e-4, 1e-12), "redchi": (1e-4, 1e-12), "rmse": (1e-4, 1e-12),
     "stress_rel_std": (1.0, 1e-6), "drift_rel": (1e-3, 1e-9), "residual_std_L0": (1e-3, 1e-9),
     "r_squared": (1e-6, 1e-9),
-    # differences of two values: cancellation, so an absolute floor
-    "abs_error": (1e-6, 1e-9), "rel_error": (1e-6, 1e-8),
+    # differences of two values that agree to ~1e-3: cancellation, so 1e-5 and a floor
+    "abs_error": (1e-5, 1e-8), "rel_error": (1e-5, 1e-7),
+    # threshold-crossing times, interpolated between time samples
+    "recovery_time_s": (1e-5, 1e-12), "t_recovered_s": (1e-5, 1e-12),
 }
 
 

@@ -3,12 +3,16 @@
 Linear solvers (``make_linear_solver(name)``):
 
 - ``superlu``: scipy ``splu`` with ``permc_spec="MMD_AT_PLUS_A"`` in symmetric mode (direct).
-- ``lu_reuse``: the last LU preconditions GMRES on later tangents; refactors when that
-  fails (fewer factorisations over a protocol).
+- ``lu_reuse``: the last factorisation preconditions GMRES on later tangents; refactors
+  when that fails or has cost as much as a factorisation (fewer factorisations over a
+  protocol). Factors: SuperLU (nested dissection, float32 from ``SINGLE_MIN_EQ``), or
+  MKL PARDISO's LDL^T (:class:`PardisoLDL`) from ``PARDISO_MIN_EQ`` equations when
+  pypardiso is installed (``pip install .[pardiso]``; 5x faster on the source bundle).
 - ``amg``: pyamg smoothed aggregation with the six rigid-body modes as
   near-null space, as a preconditioner of CG; the CG tolerance follows the
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
-- ``pardiso``: pypardiso (MKL PARDISO) if importable, else :class:`LinearSolverError`.
+- ``pardiso``: pypardiso (MKL PARDISO, a factorisation per solve) if importable, else
+  :class:`LinearSolverError`.
 - ``auto`` (default): lu_reuse below ``AUTO_AMG_MIN_EQ`` free equations, above
   it pardiso if importable, else amg (see :class:`AutoSolver` for the figures).
 
@@ -33,6 +37,7 @@ import scipy.sparse.linalg as spla
 AUTO_AMG_MIN_EQ = 120000
 ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
 SINGLE_MIN_EQ = 40000     # lu_reuse factors in float32 from here (see ReusedLUSolver)
+PARDISO_MIN_EQ = 20000    # lu_reuse factors with MKL PARDISO from here, if pypardiso is installed
 
 
 class ConvergenceError(RuntimeError):
@@ -63,6 +68,59 @@ class PermutedLU:
         x = np.empty_like(y)
         x[self.perm] = y
         return x
+
+
+def pardiso_available() -> bool:
+    """True if pypardiso (MKL PARDISO) can be imported and finds its library."""
+    try:
+        import pypardiso
+        pypardiso.PyPardisoSolver()
+        return True
+    except Exception:  # noqa: BLE001  (ImportError, or MKL's library not found)
+        return False
+
+
+class PardisoLDL:
+    """MKL PARDISO factors of a symmetric K (real symmetric indefinite, LDL^T with
+    Bunch-Kaufman pivots in supernodes, METIS nested dissection, scaling and weighted
+    matching), solving in float64. Same interface as :class:`PermutedLU`.
+
+    Measured on the 'source' bundle tangent (76k equations, 2 shared cores): factorisation
+    2.4 s and 0.75 GB (SuperLU with nested dissection: 12 s in float32, 22 s in float64),
+    one solve 0.13 s; on 'medium' (26k) 0.43 s (SuperLU 2.0 s). The factors live in
+    PARDISO's memory and are freed with the object.
+    """
+
+    dtype = np.dtype(np.float64)
+
+    def __init__(self, K):
+        import pypardiso
+        A = sp.triu(sp.csr_matrix(K, dtype=np.float64), format="csr")
+        A.sort_indices()
+        self._A = A
+        ps = pypardiso.PyPardisoSolver(mtype=-2, size_limit_storage=0)
+        ps.set_iparm(10, 1)          # scaling and weighted matching: robust on indefinite tangents
+        ps.set_iparm(12, 1)
+        ps.factorize(A)
+        self._ps = ps
+        self.nnz = A.nnz
+        self.perturbed_pivots = int(ps.get_iparm(13))
+
+    def solve(self, b):
+        self._ps.set_phase(33)
+        x = self._ps._call_pardiso(self._A, np.asfortranarray(b, dtype=np.float64))
+        return np.asarray(x, dtype=np.float64).reshape(b.shape)
+
+    def free(self) -> None:
+        ps, self._ps = getattr(self, "_ps", None), None
+        if ps is not None:
+            ps.free_memory(everything=True)
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001  (interpreter shutdown)
+            pass
 
 
 def symmetric_lu(K, diag_pivot_thresh: float = 0.0, perm=None, dtype=np.float64):
@@ -420,10 +478,18 @@ class ReusedLUSolver:
         return self._seed
 
     def __init__(self, max_krylov: int = 45, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None,
-                 stale_iterations: int = 20, factor_cost_iterations: int = 60):
+                 stale_iterations: int = 20, factor_cost_iterations: int | None = None,
+                 backend: str = "auto", pardiso_min_eq: int | None = None):
+        if backend not in ("auto", "superlu", "pardiso"):
+            raise ValueError(f"ReusedLUSolver: backend must be 'auto', 'superlu' or 'pardiso', got {backend!r}")
+        if backend == "pardiso" and not pardiso_available():
+            raise LinearSolverError("ReusedLUSolver backend 'pardiso' needs pypardiso (pip install pypardiso)")
+        self.backend = backend
+        self.pardiso_min_eq = PARDISO_MIN_EQ if pardiso_min_eq is None else int(pardiso_min_eq)
+        self._pardiso = backend == "pardiso" or (backend == "auto" and pardiso_available())
         self.max_krylov = int(max_krylov)
         self.stale_iterations = int(stale_iterations)
-        self.factor_cost_iterations = int(factor_cost_iterations)
+        self._factor_cost = factor_cost_iterations
         self.diag_pivot_thresh = float(diag_pivot_thresh)
         self.single_min_eq = SINGLE_MIN_EQ if single_min_eq is None else int(single_min_eq)
         self._order = _Ordering()
@@ -439,14 +505,30 @@ class ReusedLUSolver:
         self.n_krylov_iterations = 0     # preconditioned GMRES iterations, all solves
         self.last_iterations = 0
 
+    def uses_pardiso(self, n_eq: int) -> bool:
+        """Whether a tangent of ``n_eq`` equations is factored by PARDISO (else SuperLU)."""
+        return self._pardiso and (self.backend == "pardiso" or n_eq >= self.pardiso_min_eq)
+
+    @property
+    def factor_cost_iterations(self) -> int:
+        """A factorisation's cost in preconditioned GMRES iterations (the rent-or-buy price):
+        given, or 20 with PARDISO factors (measured 2.4 s / 0.13 s on the 'source' bundle), 60
+        with SuperLU's (12 s / 0.2 s)."""
+        if self._factor_cost is not None:
+            return int(self._factor_cost)
+        return 20 if self.uses_pardiso(max(self._n, 0)) else 60
+
     def _factor(self, K, near_null=None):
         self._lu = None                          # free the old factors first (peak memory)
         if self._seed is not None:               # ... including a seed's (its owner refactors)
             self._seed.lu = None
             self._seed = None
         t0 = time.perf_counter()
-        dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
-        self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
+        if self.uses_pardiso(K.shape[0]):
+            self._lu = PardisoLDL(K)
+        else:
+            dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
+            self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
         self._t_factor = time.perf_counter() - t0
         self._n = K.shape[0]
         self.n_factor += 1

@@ -301,3 +301,32 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
     assert run([3, 13, 13, 13, 13, 3], factor_cost_iterations=35) == [False] * 4 + [True]
     assert run([3, 21, 3], stale_iterations=20) == [False, True]
     assert run([5, 5, 5, 5, 5], factor_cost_iterations=0) == [False] * 4
+
+
+def test_pardiso_factors_precondition_and_match_superlu():
+    """MKL PARDISO LDL^T factors (optional pypardiso) in the reused-LU solver: exact on the
+    factored tangent, a preconditioner on the next, same solution as SuperLU; seeds work."""
+    from fullfem.solver import PardisoLDL, ReusedLUSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    K, nn = block_tangent()
+    b = np.random.default_rng(7).standard_normal(K.shape[0])
+    ldl = PardisoLDL(K)
+    assert np.linalg.norm(K @ ldl.solve(b) - b) <= 1e-10 * np.linalg.norm(b)
+    ref = ReusedLUSolver(backend="superlu")
+    r = ReusedLUSolver(backend="pardiso")
+    assert r.uses_pardiso(K.shape[0]) and not ref.uses_pardiso(K.shape[0])
+    assert r.factor_cost_iterations == 20 and ref.factor_cost_iterations == 60
+    seed = r.factor(K, nn)
+    for Kt in (K, K * 1.01 + sp_diag(K, 1e-3)):
+        x = r.solve(Kt, b, 1e-10, nn)
+        assert np.linalg.norm(Kt @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+        np.testing.assert_allclose(x, ref.solve(Kt, b, 1e-10, nn), rtol=0, atol=1e-7 * np.abs(x).max())
+    assert r.n_factor == 1 and r.n_krylov == 2 and isinstance(seed.lu, PardisoLDL)
+    r.reset(seed)
+    assert r._lu is seed.lu
+
+
+def sp_diag(K, scale):
+    import scipy.sparse as sp
+    return sp.diags(scale * K.diagonal())

@@ -119,7 +119,8 @@ def setup_logging(verbose: int, quiet: bool) -> None:
 
 # ----------------------------------------------------------------------------- manifest
 _PACKAGES = ["fibre-fem-hill", "numpy", "scipy", "numba", "pandas", "lmfit", "meshio", "pyamg",
-             "matplotlib", "tqdm", "dask", "distributed", "pillow"]
+             "matplotlib", "tqdm", "dask", "distributed", "pillow",
+             "pypardiso", "mkl"]            # optional: the large FE tangents are factored by PARDISO if present
 
 
 def versions() -> dict:

@@ -276,8 +276,17 @@ def make_client(workers: int | None, scheduler: str | None):
         return Client(scheduler, timeout="10s")
     n = workers if workers else max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                                     else (os.cpu_count() or 1))
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    # one share of the cores per worker process for numba's threaded assembly (dask's nanny
+    # already gives MKL/OpenMP one thread each); the workers inherit it, a user's setting wins
+    saved = os.environ.get("NUMBA_NUM_THREADS")
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(1, cores // n)))
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    finally:
+        if saved is None:
+            os.environ.pop("NUMBA_NUM_THREADS", None)
     return Client(cluster)
 
 

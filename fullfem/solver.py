@@ -327,7 +327,12 @@ class AutoSolver:
     across Newton iterations and steps (:class:`ReusedLUSolver`: a 0.1 s load clamp of
     the 'source' fibre takes 2.2 s instead of 6.6 s with a factorisation per iteration,
     same velocity to 1e-10; on the 'source' bundle a GMRES iteration costs one float32
-    triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s).
+    triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s). With pypardiso
+    installed the LU path factors with PARDISO from ``PARDISO_MIN_EQ`` equations: on the
+    25k-node block (67k dofs, benchmarks/fe_assembly.py) one solve takes 2.7 s (SuperLU with
+    nested dissection 12.9 s, amg 35 s with 303 CG iterations) and the passive 2 % Newton
+    step 6.3 s instead of 18.3 s; the source bundle's force-velocity curve 7.5 min instead of
+    9.4 (benchmarks/bundle_bench.py).
     """
 
     name = "auto"

@@ -213,7 +213,9 @@ class Specimen:
         if factor is None:
             return None
         key = (mode, float(dt_s))
-        if key not in self._seeds or getattr(self._seeds[key], "lu", 0) is None:   # dropped: refactored
+        seed = self._seeds.get(key)               # None also where the solver keeps no factors
+        dropped = seed is not None and seed.lu is None          # by a refactorisation
+        if key not in self._seeds or dropped:
             P_iso = self.isometric_state()
             self._seeds.clear()            # at most one stored factorisation (memory)
             if mode == "F":

@@ -101,14 +101,22 @@ class PardisoLDL:
         ps = pypardiso.PyPardisoSolver(mtype=-2, size_limit_storage=0)
         ps.set_iparm(10, 1)          # scaling and weighted matching: robust on indefinite tangents
         ps.set_iparm(12, 1)
-        ps.factorize(A)
+        try:
+            ps.factorize(A)
+        except pypardiso.PyPardisoError as e:
+            ps.free_memory(everything=True)
+            raise LinearSolverError(f"PARDISO factorisation failed (error {e.value})") from None
         self._ps = ps
         self.nnz = A.nnz
         self.perturbed_pivots = int(ps.get_iparm(13))
 
     def solve(self, b):
+        import pypardiso
         self._ps.set_phase(33)
-        x = self._ps._call_pardiso(self._A, np.asfortranarray(b, dtype=np.float64))
+        try:
+            x = self._ps._call_pardiso(self._A, np.asfortranarray(b, dtype=np.float64))
+        except pypardiso.PyPardisoError as e:
+            raise LinearSolverError(f"PARDISO solve failed (error {e.value})") from None
         return np.asarray(x, dtype=np.float64).reshape(b.shape)
 
     def free(self) -> None:
@@ -529,9 +537,13 @@ class ReusedLUSolver:
             self._seed.lu = None
             self._seed = None
         t0 = time.perf_counter()
+        self._lu = None
         if self.uses_pardiso(K.shape[0]):
-            self._lu = PardisoLDL(K)
-        else:
+            try:
+                self._lu = PardisoLDL(K)
+            except LinearSolverError as e:          # e.g. a singular tangent: SuperLU decides
+                warnings.warn(f"lu_reuse: {e}; factoring with SuperLU instead", RuntimeWarning, stacklevel=2)
+        if self._lu is None:
             dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
             self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
         self._t_factor = time.perf_counter() - t0

@@ -137,3 +137,19 @@ def test_problem_snapshot_restore_tangent_and_element_forces(fast):
     assert p.time == s0.time and np.array_equal(p.U, s0.U) and np.array_equal(p.lm, s0.lm)
     with pytest.raises(ProblemError, match="different problem"):
         p.restore(dataclasses.replace(s0, U=s0.U[:-1]))
+
+
+def test_solver_seed_when_the_solver_keeps_no_factors(monkeypatch):
+    """Above the LU range AutoSolver.factor returns None: the seed is then None, computed
+    once and not retried at every release."""
+    from surrogate import load_parameter_set
+    from fullfem.protocols import fibre_specimen
+    sp_ = fibre_specimen(load_parameter_set()["fast"], preset="coarse")
+    calls = []
+
+    def no_factors(K, near_null=None):
+        calls.append(K.shape[0])
+        return None
+    monkeypatch.setattr(sp_.problem.linear_solver, "factor", no_factors)
+    assert sp_._solver_seed("F", 1e-3) is None and sp_._solver_seed("F", 1e-3) is None
+    assert len(calls) == 1

@@ -330,3 +330,23 @@ def test_pardiso_factors_precondition_and_match_superlu():
 def sp_diag(K, scale):
     import scipy.sparse as sp
     return sp.diags(scale * K.diagonal())
+
+
+def test_pardiso_failure_falls_back_to_superlu(monkeypatch):
+    """A PARDISO error (here simulated) is a LinearSolverError, and lu_reuse then factors
+    with SuperLU instead of failing the step."""
+    import fullfem.solver as solver
+    from fullfem.solver import LinearSolverError, ReusedLUSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    K, nn = block_tangent()
+    b = np.random.default_rng(8).standard_normal(K.shape[0])
+
+    def broken(K_):
+        raise LinearSolverError("PARDISO factorisation failed (error -4)")
+    monkeypatch.setattr(solver, "PardisoLDL", broken)
+    r = ReusedLUSolver(backend="pardiso")
+    with pytest.warns(RuntimeWarning, match="factoring with SuperLU instead"):
+        x = r.solve(K, b, 1e-10, nn)
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+    assert isinstance(r._lu, solver.PermutedLU)

@@ -339,8 +339,8 @@ class AutoSolver:
     installed the LU path factors with PARDISO from ``PARDISO_MIN_EQ`` equations: on the
     25k-node block (67k dofs, benchmarks/fe_assembly.py) one solve takes 2.7 s (SuperLU with
     nested dissection 12.9 s, amg 35 s with 303 CG iterations) and the passive 2 % Newton
-    step 6.3 s instead of 18.3 s; the source bundle's force-velocity curve 7.5 min instead of
-    9.4 (benchmarks/bundle_bench.py).
+    step 6.3 s instead of 18.3 s; the source bundle's force-velocity curve 7.7 min instead of
+    8.7 (benchmarks/bundle_bench.py).
     """
 
     name = "auto"
@@ -563,7 +563,8 @@ class ReusedLUSolver:
     def _drifted(self) -> bool:
         """Should the next solve refactor? Yes when the last solve needed more than
         ``stale_iterations``, or (rent or buy) when the iterations beyond those of the
-        first solve with this LU have added up to ``factor_cost_iterations``: a tangent
+        first solve with this LU have added up to ``factor_cost_iterations`` (twice that for
+        a seed, which the next release would have to recompute): a tangent
         that has drifted from the factored one (e.g. slow fibres whose SE went slack after
         a light-load release) then costs at most about twice the best choice made in
         hindsight."""
@@ -571,7 +572,9 @@ class ReusedLUSolver:
         if self._baseline_its is None:
             self._baseline_its = max(2, its)
         self._excess_its += max(0, its - self._baseline_its)
-        return its > self.stale_iterations or self._excess_its > self.factor_cost_iterations
+        # refactoring a seed costs twice: the next release has to recompute the seed
+        price = self.factor_cost_iterations * (2 if self._seed is not None and self._lu is self._seed.lu else 1)
+        return its > self.stale_iterations or self._excess_its > price
 
     def solve(self, K, b, tol, near_null=None):
         n = K.shape[0]

@@ -280,9 +280,12 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
     K, nn = block_tangent()
     b = np.random.default_rng(6).standard_normal(K.shape[0])
 
-    def run(seq, **kw):
+    def run(seq, seed=False, **kw):
         r = ReusedLUSolver(**kw)
-        r.solve(K, b, 1e-10, nn)
+        if seed:
+            r.reset(r.factor(K, nn))
+        else:
+            r.solve(K, b, 1e-10, nn)
         its = iter(seq)
 
         def fake_krylov(K_, b_, tol):
@@ -301,6 +304,8 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
     assert run([3, 13, 13, 13, 13, 3], factor_cost_iterations=35) == [False] * 4 + [True]
     assert run([3, 21, 3], stale_iterations=20) == [False, True]
     assert run([5, 5, 5, 5, 5], factor_cost_iterations=0) == [False] * 4
+    # a seed costs twice (the next release would recompute it): 10 ... 80 > 70
+    assert run([3] + [13] * 8 + [3], seed=True, factor_cost_iterations=35) == [False] * 8 + [True]
 
 
 def test_pardiso_factors_precondition_and_match_superlu():

@@ -1,8 +1,8 @@
 """Bundle FE benchmark: load clamps and a force-velocity curve at a given mesh resolution.
 
 Each configuration runs in its own subprocess so that its peak resident memory
-(``resource.getrusage(RUSAGE_SELF).ru_maxrss``, which counts numpy/scipy/SuperLU
-allocations, unlike tracemalloc) is its own. Per configuration: mesh build, the
+(the process's high-water mark, ``workflows.runner.peak_rss_mib``, which counts
+numpy/scipy/SuperLU/PARDISO allocations, unlike tracemalloc) is its own. Per configuration: mesh build, the
 isometric steady state (computed once, reused by every clamp of the curve), then
 one load clamp per load, each timed (the isometric state and the factorisation of
 its tangent, which seeds the linear solver of every clamp, are shared); with
@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import time
@@ -34,10 +33,7 @@ sys.path.insert(0, str(HERE.parent))
 
 CURVE_LOADS = (0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)   # >= 10 loads; p <= 0.05: see the note
 
-
-def peak_rss_mb() -> float:
-    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss      # kB on Linux
-    return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
+from workflows.runner import peak_rss_mib as peak_rss_mb  # noqa: E402
 
 
 def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: float, factor_orderings,

@@ -178,7 +178,7 @@ def _summary_line(out: Path, wall: float, summary: dict | None, sweep) -> str:
             model = "FE" if "fe" in summary["reference_model"].values() else "surrogate"
             parts.append(f"{model} fits P0 kPa/Vmax L0/s/k_c: " + ", ".join(lv))
     if sweep is not None:
-        peak = sweep.to_dict()["peak_rss_MiB_largest_case"]
+        peak = sweep.peak_rss_mib_largest_case
         parts.append(f"FE cases: {len(sweep.computed)} run, {len(sweep.skipped)} reused, "
                      f"{len(sweep.failed)} failed" + (f", largest case peak {peak:.0f} MiB" if peak else ""))
     return " | ".join(parts)

@@ -137,7 +137,8 @@ def peak_rss_mib() -> float:
     except OSError:
         pass
     import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss       # kB on Linux, bytes on macOS
+    return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
 
 
 def execute_case(case: dict) -> dict:
@@ -254,11 +255,16 @@ class SweepReport:
     case_wall_s: dict = field(default_factory=dict)   # case name -> worker wall time
     case_peak_rss_mib: dict = field(default_factory=dict)   # case name -> worker peak memory
 
-    def to_dict(self) -> dict:
+    @property
+    def peak_rss_mib_largest_case(self) -> float | None:
+        """The largest peak resident memory (MiB) of a case computed in this sweep."""
         peaks = [x for x in self.case_peak_rss_mib.values() if x == x]
+        return max(peaks) if peaks else None
+
+    def to_dict(self) -> dict:
         return {"computed": len(self.computed), "skipped": len(self.skipped),
                 "failed": dict(self.failed), "wall_s": self.wall_s,
-                "peak_rss_MiB_largest_case": max(peaks) if peaks else None,
+                "peak_rss_MiB_largest_case": self.peak_rss_mib_largest_case,
                 "case_wall_s": self.case_wall_s, "case_peak_rss_MiB": self.case_peak_rss_mib}
 
 

@@ -26,6 +26,7 @@ True
 """
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -70,8 +71,10 @@ class PermutedLU:
         return x
 
 
+@functools.lru_cache(maxsize=None)
 def pardiso_available() -> bool:
-    """True if pypardiso (MKL PARDISO) can be imported and finds its library."""
+    """True if pypardiso (MKL PARDISO) can be imported and finds its library (checked once
+    per process: the library search takes ~0.2 s)."""
     try:
         import pypardiso
         pypardiso.PyPardisoSolver()
@@ -108,7 +111,6 @@ class PardisoLDL:
             raise LinearSolverError(f"PARDISO factorisation failed (error {e.value})") from None
         self._ps = ps
         self.nnz = A.nnz
-        self.perturbed_pivots = int(ps.get_iparm(13))
 
     def solve(self, b):
         import pypardiso
@@ -442,7 +444,6 @@ class LUSeed:
 
     lu: object
     n: int
-    t_factor_s: float
 
 
 class ReusedLUSolver:
@@ -460,9 +461,9 @@ class ReusedLUSolver:
     GMRES iterations (rent or buy, :meth:`_drifted`; measured: ~30 on the 'coarse'
     bundle, 40-60 on 'medium' and 'source'). The decisions count iterations, not
     seconds, so that results do not depend on the machine's speed or load. Measured on
-    the 'medium' bundle, 0.1 s clamps: p = 0.1 443 -> 277 GMRES iterations (2 -> 3
-    factorisations), 59 -> 49 s; p = 0.2 396 -> 179, 43 -> 36 s; p = 0.6 unchanged
-    (109). From
+    the 'source' bundle with SuperLU factors, 0.1 s clamps (benchmarks/bundle_bench.py):
+    p = 0.1/0.15/0.2 102/97/73 s before, 101/82/60 s with it, p = 0.3/0.4 46/35 -> 56/42 s
+    (refactors that did not pay), p >= 0.5 about the same (32-20 -> 30-18 s). From
     ``single_min_eq`` equations (default ``SINGLE_MIN_EQ``) the factors are float32:
     measured on the 'source' bundle, a clamp tangent preconditioned by the seed LU needs
     the same GMRES iterations (3/7/9/12 for 1e-2/1e-4/1.7e-5/1e-6) in float32 as in
@@ -487,7 +488,7 @@ class ReusedLUSolver:
         """Factor K now (it preconditions the next solves) and return the factors as a seed
         for :meth:`reset`."""
         self._factor(K, near_null)
-        self._seed = LUSeed(self._lu, self._n, self._t_factor)
+        self._seed = LUSeed(self._lu, self._n)
         return self._seed
 
     def __init__(self, max_krylov: int = 45, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None,
@@ -510,7 +511,6 @@ class ReusedLUSolver:
         self._n = -1
         self._seed = None
         self._stale = False
-        self._t_factor = 0.0             # s, last factorisation
         self._excess_its = 0             # GMRES iterations beyond the baseline since the LU was made
         self._baseline_its = None        # GMRES iterations of the first solve with this LU
         self.n_factor = 0
@@ -536,8 +536,6 @@ class ReusedLUSolver:
         if self._seed is not None:               # ... including a seed's (its owner refactors)
             self._seed.lu = None
             self._seed = None
-        t0 = time.perf_counter()
-        self._lu = None
         if self.uses_pardiso(K.shape[0]):
             try:
                 self._lu = PardisoLDL(K)
@@ -546,7 +544,6 @@ class ReusedLUSolver:
         if self._lu is None:
             dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
             self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
-        self._t_factor = time.perf_counter() - t0
         self._n = K.shape[0]
         self.n_factor += 1
         self._excess_its = 0

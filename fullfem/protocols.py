@@ -58,8 +58,10 @@ class StepControl:
     """Adaptive time stepping: dt starts at ``dt0_s``, grows by ``grow`` when Newton took at
     most ``easy_iterations``, never exceeds ``dt_max_s``; a failed step is retried with dt
     divided by ``cut`` up to ``max_cuts`` times. With ``extrapolate`` Newton starts from the
-    linear extrapolation of the last two states (within one control mode and between
-    breakpoints); the converged solution does not depend on the start, to ``rtol``."""
+    polynomial extrapolation of the last states (within one control mode and between
+    breakpoints): of degree ``extrapolation_order`` (1 linear, 2 quadratic through the last
+    three states) once that many steps are available; the converged solution does not
+    depend on the start, to ``rtol``."""
 
     dt0_s: float = 1e-4
     dt_max_s: float = 2e-3
@@ -69,6 +71,7 @@ class StepControl:
     max_cuts: int = 6
     rtol: float = 1e-8
     extrapolate: bool = True
+    extrapolation_order: int = 2
 
 
 class Specimen:
@@ -293,7 +296,7 @@ class Specimen:
         self._write_vtu(vtu, 0, 0.0)
         stops = sorted({b for b in breakpoints if 0 < b < t_end} | {t_end})
         t, dt, n = 0.0, ctrl.dt0_s, 0
-        prev = None                     # (U, dt, mode) of the step before, for the predictor
+        hist = []                       # (U, dt, mode) of the steps before (newest last), for the predictor
         seg_steps = 0                   # steps since the start or the last breakpoint
         while t < t_end * (1 - 1e-12):
             nxt = next(b for b in stops if b > t * (1 + 1e-12) + 1e-15)
@@ -308,8 +311,9 @@ class Specimen:
                 # breakpoint in between); it cuts Newton to ~1 iteration per step on smooth
                 # stretches. If Newton fails from it, the step is retried from U_old first.
                 guesses = [None]
-                if ctrl.extrapolate and prev is not None and prev[2] == mode:
-                    guesses.insert(0, U_old + (U_old - prev[0]) * (h / prev[1]))
+                if ctrl.extrapolate and hist and hist[-1][2] == mode:
+                    same = hist if all(x[2] == mode for x in hist) else hist[-1:]
+                    guesses.insert(0, _extrapolate(U_old, same, h, ctrl.extrapolation_order))
                 for guess in guesses:
                     try:
                         res = p.step(h, act(t + h), rtol=ctrl.rtol, U_guess=guess)
@@ -327,7 +331,7 @@ class Specimen:
                     f" is at t = {t:.6g} s", pd.DataFrame(rows), {"t_s": t, "error": str(err)})
             at_stop = abs(t + h - nxt) <= 1e-12 * max(nxt, 1.0)
             # the first step of a segment is a jump (release, ramp start): not extrapolated from
-            prev = None if at_stop or not seg_steps else (U_old, h, mode)
+            hist = [] if at_stop or not seg_steps else (hist + [(U_old, h, mode)])[-2:]
             seg_steps = 0 if at_stop else seg_steps + 1
             t += h
             n += 1
@@ -412,6 +416,33 @@ class Specimen:
         if "value" in eig:
             df.attrs.update(min_tangent_eigenvalue_nN_per_um=eig["value"], stable=eig["value"] > 0)
         return df
+
+
+def _extrapolate(U, hist, h, order):
+    """Predictor for the state a step ``h`` after ``U``: the polynomial through ``U`` and the
+    states of ``hist`` (``(U_start, dt, mode)`` of the steps before, newest last, same mode)
+    of degree ``min(order, len(hist))``, evaluated at t + h (Lagrange, uneven steps).
+
+    Examples
+    --------
+    >>> U = np.array([4.0]); hist = [(np.array([0.0]), 1.0, "F"), (np.array([1.0]), 1.0, "F")]
+    >>> float(_extrapolate(U, hist, 1.0, 1)[0]), float(_extrapolate(U, hist, 2.0, 2)[0])
+    (7.0, 16.0)
+    """
+    k = min(int(order), len(hist))
+    pts = [(0.0, U)]                        # (time relative to U's, state)
+    t = 0.0
+    for Ub, dtb, _ in reversed(hist[-k:]):
+        t -= dtb
+        pts.append((t, Ub))
+    out = np.zeros_like(U)
+    for i, (ti, Ui) in enumerate(pts):
+        w = 1.0
+        for j, (tj, _) in enumerate(pts):
+            if j != i:
+                w *= (h - tj) / (ti - tj)
+        out += w * Ui
+    return out
 
 
 def _reset_solver(problem, seed=None) -> None:

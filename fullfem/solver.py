@@ -6,8 +6,9 @@ Linear solvers (``make_linear_solver(name)``):
 - ``lu_reuse``: the last factorisation preconditions GMRES on later tangents; refactors
   when that fails or has cost as much as a factorisation (fewer factorisations over a
   protocol). Factors: SuperLU (nested dissection, float32 from ``SINGLE_MIN_EQ``), or
-  MKL PARDISO's LDL^T (:class:`PardisoLDL`) from ``PARDISO_MIN_EQ`` equations when
-  pypardiso is installed (``pip install .[pardiso]``; 5x faster on the source bundle).
+  MKL PARDISO's LDL^T (:class:`fullfem.pardiso.PardisoLDL`, float32 from ``SINGLE_MIN_EQ``)
+  from ``PARDISO_MIN_EQ`` equations when pypardiso is installed (``pip install .[pardiso]``;
+  the source bundle's force-velocity curve takes 3.1 min instead of 8.7 with SuperLU).
 - ``amg``: pyamg smoothed aggregation with the six rigid-body modes as
   near-null space, as a preconditioner of CG; the CG tolerance follows the
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
@@ -34,6 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+
+from .pardiso import PardisoError, PardisoLDL
 
 AUTO_AMG_MIN_EQ = 120000
 ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
@@ -81,56 +84,6 @@ def pardiso_available() -> bool:
         return True
     except Exception:  # noqa: BLE001  (ImportError, or MKL's library not found)
         return False
-
-
-class PardisoLDL:
-    """MKL PARDISO factors of a symmetric K (real symmetric indefinite, LDL^T with
-    Bunch-Kaufman pivots in supernodes, METIS nested dissection, scaling and weighted
-    matching), solving in float64. Same interface as :class:`PermutedLU`.
-
-    Measured on the 'source' bundle tangent (76k equations, 2 shared cores): factorisation
-    2.4 s and 0.75 GB (SuperLU with nested dissection: 12 s in float32, 22 s in float64),
-    one solve 0.13 s; on 'medium' (26k) 0.43 s (SuperLU 2.0 s). The factors live in
-    PARDISO's memory and are freed with the object.
-    """
-
-    dtype = np.dtype(np.float64)
-
-    def __init__(self, K):
-        import pypardiso
-        A = sp.triu(sp.csr_matrix(K, dtype=np.float64), format="csr")
-        A.sort_indices()
-        self._A = A
-        ps = pypardiso.PyPardisoSolver(mtype=-2, size_limit_storage=0)
-        ps.set_iparm(10, 1)          # scaling and weighted matching: robust on indefinite tangents
-        ps.set_iparm(12, 1)
-        try:
-            ps.factorize(A)
-        except pypardiso.PyPardisoError as e:
-            ps.free_memory(everything=True)
-            raise LinearSolverError(f"PARDISO factorisation failed (error {e.value})") from None
-        self._ps = ps
-        self.nnz = A.nnz
-
-    def solve(self, b):
-        import pypardiso
-        self._ps.set_phase(33)
-        try:
-            x = self._ps._call_pardiso(self._A, np.asfortranarray(b, dtype=np.float64))
-        except pypardiso.PyPardisoError as e:
-            raise LinearSolverError(f"PARDISO solve failed (error {e.value})") from None
-        return np.asarray(x, dtype=np.float64).reshape(b.shape)
-
-    def free(self) -> None:
-        ps, self._ps = getattr(self, "_ps", None), None
-        if ps is not None:
-            ps.free_memory(everything=True)
-
-    def __del__(self):
-        try:
-            self.free()
-        except Exception:  # noqa: BLE001  (interpreter shutdown)
-            pass
 
 
 def symmetric_lu(K, diag_pivot_thresh: float = 0.0, perm=None, dtype=np.float64):
@@ -340,9 +293,9 @@ class AutoSolver:
     triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s). With pypardiso
     installed the LU path factors with PARDISO from ``PARDISO_MIN_EQ`` equations: on the
     25k-node block (67k dofs, benchmarks/fe_assembly.py) one solve takes 2.7 s (SuperLU with
-    nested dissection 12.9 s, amg 35 s with 303 CG iterations) and the passive 2 % Newton
-    step 6.3 s instead of 18.3 s; the source bundle's force-velocity curve 7.7 min instead of
-    8.7 (benchmarks/bundle_bench.py).
+    nested dissection 12.9 s, amg 35 s with 303 CG iterations; pypardiso's spsolve, i.e.
+    the ``pardiso`` solver) and the passive 2 % Newton step 6.6 s instead of 18.3 s; the
+    source bundle's force-velocity curve 3.1 min instead of 8.7 (benchmarks/bundle_bench.py).
     """
 
     name = "auto"
@@ -525,24 +478,31 @@ class ReusedLUSolver:
     @property
     def factor_cost_iterations(self) -> int:
         """A factorisation's cost in preconditioned GMRES iterations (the rent-or-buy price):
-        given, or 20 with PARDISO factors (measured 2.4 s / 0.13 s on the 'source' bundle), 60
-        with SuperLU's (12 s / 0.2 s)."""
+        given, or 20 with PARDISO factors, 60 with SuperLU's (12 s / 0.2 s on the 'source'
+        bundle). With PARDISO's float32 factors a refactorisation (analysis reused) costs
+        ~1.5 s and a GMRES iteration ~0.043 s on the 'source' bundle, a ratio of ~35, but
+        a price of 40 instead of 20 gave the same clamp times (p = 0.1: 35.6 vs 35.5 s,
+        p = 0.2: 21.0 vs 20.7 s), so the smaller price (fewer GMRES iterations) stays."""
         if self._factor_cost is not None:
             return int(self._factor_cost)
         return 20 if self.uses_pardiso(max(self._n, 0)) else 60
 
     def _factor(self, K, near_null=None):
-        self._lu = None                          # free the old factors first (peak memory)
+        old, self._lu = self._lu, None           # free the old factors first (peak memory) ...
         if self._seed is not None:               # ... including a seed's (its owner refactors)
             self._seed.lu = None
             self._seed = None
+        dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
+        reuse, old = (old if isinstance(old, PardisoLDL) else None), None
         if self.uses_pardiso(K.shape[0]):
-            try:
-                self._lu = PardisoLDL(K)
-            except LinearSolverError as e:          # e.g. a singular tangent: SuperLU decides
+            try:                                 # PARDISO takes over the old analysis, or frees it
+                self._lu = PardisoLDL(K, dtype, reuse=reuse)
+            except PardisoError as e:            # e.g. a singular tangent: SuperLU decides
                 warnings.warn(f"lu_reuse: {e}; factoring with SuperLU instead", RuntimeWarning, stacklevel=2)
+        if reuse is not None:
+            reuse.free()                         # (a no-op when PARDISO took it over)
+        reuse = None
         if self._lu is None:
-            dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
             self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
         self._n = K.shape[0]
         self.n_factor += 1
@@ -663,7 +623,8 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
         residual on the free equations (nN), K the free-free tangent (CSR) or None,
         Kfp the free-prescribed block (CSR) or None, ref a force scale (nN) for the
         relative criterion, ok False if the state is inadmissible (inverted element,
-        failed CE update).
+        failed CE update). Trial points of the line search are evaluated with
+        ``want_K=False``; the tangent is computed only where another iteration follows.
     U0 : initial equation vector (an equilibrium state, e.g. the last committed one);
         not modified.
     free : integer indices of the free equations.
@@ -714,6 +675,10 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
                 break
         if rec.iterations >= max_iter:
             fail(f"Newton did not converge in {max_iter} iterations")
+        if K is None:                  # trial points are evaluated without the tangent (3x cheaper)
+            ta = time.perf_counter()
+            R, K, Kfp, ref, ok = evaluate(U, True)
+            rec.t_assembly += time.perf_counter() - ta
         rec.iterations += 1
         ts = time.perf_counter()
         b = -R if not jump else -(R + rhs_extra)
@@ -732,7 +697,7 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
             if jump:
                 Ut[presc] += dU_presc
             ta = time.perf_counter()
-            Rt, Kt, Kfpt, reft, okt = evaluate(Ut, True)
+            Rt, Kt, Kfpt, reft, okt = evaluate(Ut, False)
             rec.t_assembly += time.perf_counter() - ta
             rt = float(np.linalg.norm(Rt)) if okt else np.inf
             if jump and okt:                      # the predictor is taken as it is

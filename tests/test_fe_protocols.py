@@ -23,11 +23,25 @@ def test_load_clamp_holds_the_prescribed_force_and_shortens(fast):
     L = df.length_L0.to_numpy()
     assert L[1] < 0.99 and np.all(np.diff(L[1:]) < 0)          # recoil, then shortening
     assert df.dt_s.iloc[1] == pytest.approx(1e-4) and df.dt_s.max() == pytest.approx(2e-3)
-    assert np.all(df.newton_iterations.iloc[1:] >= 1)
+    # the release needs Newton; later steps may converge at the quadratic predictor already
+    assert df.newton_iterations.iloc[1] >= 1 and np.all(df.newton_iterations.iloc[1:] >= 0)
     # every release starts from the same, reused isometric state
     df2 = fast.load_clamp(0.4, duration_s=0.005)
     n = len(df2) - 1                                           # the last step is cut to end at 5 ms
     assert df2.length_L0.to_numpy()[:n] == pytest.approx(L[:n], rel=1e-12)
+
+
+def test_quadratic_predictor_saves_newton_iterations_same_solution(fast):
+    """The quadratic extrapolation predictor (default) against the linear one and none:
+    the same trace to Newton's tolerance, fewer iterations."""
+    fast.isometric_state()
+    runs = {k: fast.load_clamp(0.3, duration_s=0.03, ctrl=StepControl(extrapolate=k > 0, extrapolation_order=max(k, 1)))
+            for k in (0, 1, 2)}
+    its = {k: int(df.newton_iterations.sum()) for k, df in runs.items()}
+    assert its[2] < its[1] < its[0], its
+    for k in (0, 1):
+        assert len(runs[k]) == len(runs[2])
+        np.testing.assert_allclose(runs[k].length_um, runs[2].length_um, rtol=1e-9)
 
 
 def test_isometric_activation_rises_to_the_steady_state(fast):

@@ -311,7 +311,8 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
 def test_pardiso_factors_precondition_and_match_superlu():
     """MKL PARDISO LDL^T factors (optional pypardiso) in the reused-LU solver: exact on the
     factored tangent, a preconditioner on the next, same solution as SuperLU; seeds work."""
-    from fullfem.solver import PardisoLDL, ReusedLUSolver, pardiso_available
+    from fullfem.pardiso import PardisoLDL
+    from fullfem.solver import ReusedLUSolver, pardiso_available
     if not pardiso_available():
         pytest.skip("pypardiso not installed")
     K, nn = block_tangent()
@@ -332,24 +333,67 @@ def test_pardiso_factors_precondition_and_match_superlu():
     assert r._lu is seed.lu
 
 
+def test_pardiso_ldl_precisions_reused_analysis_and_errors():
+    """The direct PARDISO wrapper: float64 factors exact, float32 ones accurate to ~1e-5
+    (a preconditioner), no refinement steps; a later factorisation of the same sparsity
+    pattern takes over the analysis (the earlier factors can no longer solve), another
+    pattern is analysed afresh; lu_reuse refactors on the old analysis; bad input is named."""
+    from fullfem.pardiso import PardisoError, PardisoLDL
+    from fullfem.solver import ReusedLUSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    K, nn = block_tangent()
+    b = np.random.default_rng(9).standard_normal(K.shape[0])
+    rel = lambda A, x: np.linalg.norm(A @ x - b) / np.linalg.norm(b)   # noqa: E731
+    f64 = PardisoLDL(K)
+    assert rel(K, f64.solve(b)) < 1e-10 and f64.refinement_steps == 0 and f64.analysed
+    f32 = PardisoLDL(K, np.float32)
+    assert 1e-9 < rel(K, f32.solve(b)) < 1e-3 and f32.solve(b).dtype == np.float64
+    K2 = K.copy()                                        # same pattern, other values
+    K2.data *= 1.01
+    K2.setdiag(1.001 * K2.diagonal())
+    g = PardisoLDL(K2, reuse=f64)
+    assert not g.analysed and rel(K2, g.solve(b)) < 1e-10
+    with pytest.raises(PardisoError, match="freed or handed"):
+        f64.solve(b)
+    K3 = K2.tolil()
+    K3[0, 7] = K3[7, 0] = 1e-3                            # another pattern: analysed afresh
+    K3 = K3.tocsr()
+    h = PardisoLDL(K3, reuse=g)
+    assert h.analysed and rel(K3, h.solve(b)) < 1e-10
+    with pytest.raises(PardisoError):
+        g.solve(b)
+    with pytest.raises(ValueError, match="dtype"):
+        PardisoLDL(K, np.float16)
+    with pytest.raises(ValueError, match="shape"):
+        h.solve(b[:-1])
+    r = ReusedLUSolver(backend="pardiso", stale_iterations=0)
+    r.solve(K, b, 1e-10, nn)
+    r.solve(K2, b, 1e-10, nn)                             # stale after > 0 iterations: refactors
+    r.solve(K, b, 1e-10, nn)
+    assert r.n_factor >= 2 and isinstance(r._lu, PardisoLDL) and not r._lu.analysed
+
+
 def sp_diag(K, scale):
     import scipy.sparse as sp
     return sp.diags(scale * K.diagonal())
 
 
 def test_pardiso_failure_falls_back_to_superlu(monkeypatch):
-    """A PARDISO error (here simulated) is a LinearSolverError, and lu_reuse then factors
-    with SuperLU instead of failing the step."""
+    """A PARDISO error (here simulated) in a factorisation: lu_reuse then factors with
+    SuperLU instead of failing the step."""
     import fullfem.solver as solver
-    from fullfem.solver import LinearSolverError, ReusedLUSolver, pardiso_available
+    from fullfem.pardiso import PardisoError, PardisoLDL
+    from fullfem.solver import ReusedLUSolver, pardiso_available
     if not pardiso_available():
         pytest.skip("pypardiso not installed")
     K, nn = block_tangent()
     b = np.random.default_rng(8).standard_normal(K.shape[0])
 
-    def broken(K_):
-        raise LinearSolverError("PARDISO factorisation failed (error -4)")
-    monkeypatch.setattr(solver, "PardisoLDL", broken)
+    class Broken(PardisoLDL):
+        def __init__(self, K_, dtype=None, reuse=None):
+            raise PardisoError("PARDISO phase 22 failed: error -4 (zero pivot)")
+    monkeypatch.setattr(solver, "PardisoLDL", Broken)
     r = ReusedLUSolver(backend="pardiso")
     with pytest.warns(RuntimeWarning, match="factoring with SuperLU instead"):
         x = r.solve(K, b, 1e-10, nn)

@@ -1,0 +1,168 @@
+"""MKL PARDISO LDL^T factors of a symmetric tangent, called directly through ctypes.
+
+pypardiso (the optional extra ``pardiso``) finds MKL's runtime library; the calls are
+made here because its wrapper leaves PARDISO on its defaults (``iparm[0] = 0``), which
+for a real symmetric indefinite matrix means two steps of iterative refinement in
+every solve, copies the index arrays at every call and offers neither single precision
+nor a reused analysis. Here (measured on the 'source' bundle tangent, 76k equations,
+2 cores, MKL 2026.2): analysis (METIS ordering, symbolic factorisation) 0.45 s, done
+once per sparsity pattern and reused by later factorisations; numerical factorisation
+1.9 s in float64, 1.1 s in float32; one solve 0.051 s in float64, 0.032 s in float32
+(pypardiso's: 0.13 s, its refinement steps included). The solves are not refined:
+the caller's flexible GMRES refines (:class:`fullfem.solver.ReusedLUSolver`).
+"""
+from __future__ import annotations
+
+import ctypes
+import functools
+
+import numpy as np
+import scipy.sparse as sp
+
+MTYPE_REAL_SYMMETRIC_INDEFINITE = -2
+
+
+class PardisoError(RuntimeError):
+    """PARDISO returned an error code (the message names the phase and its meaning)."""
+
+
+# MKL PARDISO error codes (MKL developer reference, "pardiso")
+_ERRORS = {-1: "input inconsistent", -2: "not enough memory", -3: "reordering problem",
+           -4: "zero pivot, numerical factorization or iterative refinement problem",
+           -5: "unclassified (internal) error", -6: "reordering failed", -7: "diagonal matrix is singular",
+           -8: "32-bit integer overflow problem", -9: "not enough memory for OOC",
+           -10: "error opening OOC files", -11: "read/write error with OOC files",
+           -12: "pardiso_64 called from 32-bit library", -13: "interrupted by the mkl_progress function",
+           -15: "internal error for iparm[23]=10 and iparm[12]=1"}
+
+
+@functools.lru_cache(maxsize=None)
+def _pardiso_function():
+    """MKL's ``pardiso`` entry point with its prototype (the library as pypardiso finds it)."""
+    import pypardiso
+    path = pypardiso.PyPardisoSolver().libmkl._name
+    f = ctypes.CDLL(path).pardiso
+    i32p = ctypes.POINTER(ctypes.c_int32)
+    f.argtypes = [ctypes.c_void_p, i32p, i32p, i32p, i32p, i32p, ctypes.c_void_p, ctypes.c_void_p,
+                  ctypes.c_void_p, ctypes.c_void_p, i32p, ctypes.c_void_p, i32p, ctypes.c_void_p,
+                  ctypes.c_void_p, i32p]
+    f.restype = None
+    return f
+
+
+def _iparm(single: bool) -> np.ndarray:
+    """PARDISO's integer controls (0-based indices as in MKL's C interface)."""
+    iparm = np.zeros(64, np.int32)
+    iparm[0] = 1            # use the values below, not the defaults
+    iparm[1] = 2            # METIS nested dissection
+    iparm[7] = 0            # no iterative refinement unless pivots were perturbed
+    iparm[9] = 8            # perturb pivots smaller than 1e-8 ||A||
+    iparm[10] = 0           # no scaling and no weighted matching: the analysis depends on
+    iparm[12] = 0           # the sparsity pattern only, so it can be reused (measured: no perturbed pivots)
+    iparm[17] = -1          # report the factor's nonzeros
+    iparm[20] = 1           # Bunch-Kaufman 1x1 and 2x2 pivots (symmetric indefinite)
+    iparm[27] = 1 if single else 0
+    iparm[34] = 0           # one-based indices
+    return iparm
+
+
+class PardisoLDL:
+    """LDL^T factors of a symmetric sparse K by MKL PARDISO; ``solve(b)`` in float64.
+
+    Parameters
+    ----------
+    K : square sparse matrix, symmetric (only its upper triangle is read)
+    dtype : float64 or float32 factors (float32: half the memory, ~1.7x faster, accurate
+        to ~1e-5 relative: a preconditioner)
+    reuse : an earlier :class:`PardisoLDL` given up by the caller: its analysis (ordering
+        and symbolic factorisation) is taken over when K has its sparsity pattern and
+        dtype (its factors are overwritten), else its memory is released first. Either
+        way it can no longer solve.
+
+    Raises
+    ------
+    PardisoError : PARDISO failed (the message says in which phase and why).
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> K = sp.csr_matrix(np.array([[4.0, 1.0, 0.0], [1.0, -3.0, 1.0], [0.0, 1.0, 2.0]]))
+    >>> f = PardisoLDL(K)                                    # doctest: +SKIP
+    >>> bool(np.allclose(K @ f.solve(np.ones(3)), 1.0))      # doctest: +SKIP
+    True
+    """
+
+    def __init__(self, K, dtype=np.float64, reuse: PardisoLDL | None = None):
+        A = sp.triu(sp.csr_matrix(K), format="csr")
+        A.sort_indices()
+        self.n = int(A.shape[0])
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
+            raise ValueError(f"PardisoLDL: dtype must be float64 or float32, got {self.dtype}")
+        self._a = np.ascontiguousarray(A.data, dtype=self.dtype)
+        self._pt = None
+        if reuse is not None and reuse._pt is not None and reuse._same_pattern(A, self.dtype):
+            self._pt, self._iparm, self._ia, self._ja = reuse._pt, reuse._iparm, reuse._ia, reuse._ja
+            reuse._pt = None                      # its handle (and factors) are ours now
+            self.analysed = False
+        else:
+            if reuse is not None:
+                reuse.free()                      # before our factors exist (peak memory)
+            self._ia = (A.indptr + 1).astype(np.int32)
+            self._ja = (A.indices + 1).astype(np.int32)
+            self._iparm = _iparm(self.dtype == np.float32)
+            self._pt = np.zeros(64, np.int64)     # PARDISO's internal handle
+            self._call(11)
+            self.analysed = True
+        self._call(22)
+        self.nnz = int(self._iparm[17])          # nonzeros of the factor
+        self.perturbed_pivots = int(self._iparm[13])
+
+    def _same_pattern(self, A, dtype) -> bool:
+        return (np.dtype(dtype) == self.dtype and A.shape[0] == self.n and A.nnz == self._ja.size
+                and np.array_equal(A.indptr + 1, self._ia) and np.array_equal(A.indices + 1, self._ja))
+
+    def _call(self, phase: int, b=None, x=None) -> None:
+        dummy = np.zeros(1, self.dtype)
+        b = dummy if b is None else b
+        x = dummy if x is None else x
+        err = ctypes.c_int32(0)
+        i32 = ctypes.c_int32
+        _pardiso_function()(self._pt.ctypes.data, ctypes.byref(i32(1)), ctypes.byref(i32(1)),
+                            ctypes.byref(i32(MTYPE_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(i32(phase)),
+                            ctypes.byref(i32(self.n)), self._a.ctypes.data, self._ia.ctypes.data,
+                            self._ja.ctypes.data, None, ctypes.byref(i32(1)), self._iparm.ctypes.data,
+                            ctypes.byref(i32(0)), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
+        if err.value != 0:
+            if phase != -1:
+                self.free()
+            raise PardisoError(f"PARDISO phase {phase} failed: error {err.value}"
+                               f" ({_ERRORS.get(err.value, 'unknown')})")
+
+    def solve(self, b):
+        """x with K x = b (float64; computed in the factors' precision, not refined)."""
+        if self._pt is None:
+            raise PardisoError("PardisoLDL.solve: the factors were freed or handed to a later factorisation")
+        bb = np.ascontiguousarray(b, dtype=self.dtype)
+        if bb.shape != (self.n,):
+            raise ValueError(f"PardisoLDL.solve: b must have shape ({self.n},), got {np.shape(b)}")
+        x = np.empty_like(bb)
+        self._call(33, bb, x)
+        self.refinement_steps = int(self._iparm[6])
+        return x.astype(np.float64, copy=False)
+
+    def free(self) -> None:
+        """Release PARDISO's memory (factors and analysis)."""
+        pt, self._pt = self._pt, None
+        if pt is not None:
+            self._pt = pt
+            try:
+                self._call(-1)
+            finally:
+                self._pt = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001  (interpreter shutdown)
+            pass

@@ -288,7 +288,8 @@ class AutoSolver:
     iterations; active tangents can be indefinite and CG then falls back to FGMRES).
     The direct LU is exact and robust, so it is used up to ``AUTO_AMG_MIN_EQ``, reused
     across Newton iterations and steps (:class:`ReusedLUSolver`: a 0.1 s load clamp of
-    the 'source' fibre takes 2.2 s instead of 6.6 s with a factorisation per iteration,
+    the 'source' fibre took 2.2 s instead of 6.6 s with a factorisation per iteration (0.7 s
+    now, with the quadratic predictor of :class:`fullfem.protocols.StepControl`),
     same velocity to 1e-10; on the 'source' bundle a GMRES iteration costs one float32
     triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s). With pypardiso
     installed the LU path factors with PARDISO from ``PARDISO_MIN_EQ`` equations: on the

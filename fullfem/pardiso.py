@@ -117,6 +117,7 @@ class PardisoLDL:
         self._call(22)
         self.nnz = int(self._iparm[17])          # nonzeros of the factor
         self.perturbed_pivots = int(self._iparm[13])
+        self.refinement_steps = 0                # of the last solve (PARDISO refines only after perturbed pivots)
 
     def _same_pattern(self, A, dtype) -> bool:
         return (np.dtype(dtype) == self.dtype and A.shape[0] == self.n and A.nnz == self._ja.size

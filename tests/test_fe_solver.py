@@ -372,6 +372,12 @@ def test_pardiso_ldl_precisions_reused_analysis_and_errors():
     r.solve(K2, b, 1e-10, nn)                             # stale after > 0 iterations: refactors
     r.solve(K, b, 1e-10, nn)
     assert r.n_factor >= 2 and isinstance(r._lu, PardisoLDL) and not r._lu.analysed
+    # float32 factors inside lu_reuse: GMRES refines the solve to float64 accuracy
+    r32 = ReusedLUSolver(backend="pardiso", single_min_eq=0)
+    for Kt in (K, K2):
+        x = r32.solve(Kt, b, 1e-12, nn)
+        assert rel(Kt, x) <= 1.01e-12
+    assert r32._lu.dtype == np.float32 and r32.n_factor == 1 and r32.last_iterations >= 2
 
 
 def sp_diag(K, scale):

@@ -80,3 +80,15 @@ def test_source_configuration_documented_deviations():
     for p in (0.1, 0.5, 0.9):
         err = velocity(sp.load_clamp(p, duration_s=0.05)) / velocity(one_d.load_clamp(p, 0.05, 1e-4)) - 1
         assert -0.03 < err < 0.0, (p, err)
+
+
+@pytest.mark.parametrize("typ", ["fast", "slow"])
+def test_clamped_grips_full_stretch_isometric_equals_the_1d_law(typ):
+    """With the full fibre stretch the undeformed fibre is the isometric equilibrium even
+    with the source's clamped grips: the isometric stress is the 1D law's to solver
+    precision (with SPEC's isochoric stretch it is ~1 % lower, see the test above)."""
+    f = PS[typ]
+    sp = fibre_specimen(f, preset="coarse", fibre_stretch="full")
+    assert sp.isometric_state() == pytest.approx(HillBundle([f], [1.0]).isometric_stress(), rel=1e-7)
+    J = sp.problem.gauss_J()
+    assert np.abs(J - 1.0).max() < 1e-6

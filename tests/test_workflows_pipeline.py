@@ -86,6 +86,7 @@ def test_manifest(serial_run):
     assert set(m["inputs"]) >= {"params_file", "config_file", "section_image", "section_table"}
     assert all(len(v["sha256"]) == 64 for v in m["inputs"].values())
     assert m["versions"]["numpy"] and m["versions"]["dask"]
+    assert isinstance(m["versions"]["pardiso_usable"], bool)
     assert {"fe_sweep", "homogenise_surrogate_crossval", "pipeline_total"} <= set(m["stages_wall_s"])
     assert m["fe_cases"]["computed"] == 13 and m["fe_cases"]["failed"] == {}
     peaks = m["fe_cases"]["case_peak_rss_MiB"]

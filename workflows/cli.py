@@ -124,13 +124,18 @@ _PACKAGES = ["fibre-fem-hill", "numpy", "scipy", "numba", "pandas", "lmfit", "me
 
 
 def versions() -> dict:
+    """Installed versions of the packages that shape the results, and whether MKL PARDISO is
+    usable here (``pardiso_usable``: installed but without its library, SuperLU factors)."""
     from importlib.metadata import PackageNotFoundError, version
+
+    from fullfem.solver import pardiso_available
     out = {"python": platform.python_version()}
     for p in _PACKAGES:
         try:
             out[p] = version(p)
         except PackageNotFoundError:
             out[p] = None
+    out["pardiso_usable"] = pardiso_available()
     return out
 
 

@@ -422,7 +422,10 @@ class ReusedLUSolver:
     measured on the 'source' bundle, a clamp tangent preconditioned by the seed LU needs
     the same GMRES iterations (3/7/9/12 for 1e-2/1e-4/1.7e-5/1e-6) in float32 as in
     float64, each 22 % faster, the factorisation takes 12 s instead of 22 s and half the
-    memory; GMRES refines to float64 accuracy. At most one
+    memory (SuperLU); PARDISO's float32 factors solve in 0.032 s instead of 0.051 s and
+    factor in 1.1 s instead of 1.9 s. GMRES refines to float64 accuracy. With PARDISO
+    (from ``pardiso_min_eq`` equations) the same measurements give 0.1 s clamps of
+    9-35 s (p = 0.9 ... 0.1) instead of 11-91 s with SuperLU. At most one
     factorisation is kept: refactoring drops a seed (:class:`LUSeed`) it started from.
     """
 

@@ -116,6 +116,10 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     P_iso = spec.isometric_state()
     out.update(P_iso_kPa=P_iso, P_iso_1d_kPa=spec.P_iso_1d_kPa, t_isometric_s=time.perf_counter() - t)
     surrogate = bundle_surrogate(spec)
+    # the same with the SPEC matrix in parallel: the exact 1D counterpart of a homogeneous bundle
+    from surrogate import load_parameter_set
+    from surrogate.bundle import HillBundle
+    surrogate_m = HillBundle(surrogate.units, surrogate.phi, names=surrogate.names, matrix=load_parameter_set().matrix)
     clamps = out.setdefault("clamps", [])
     save()
     t_curve = time.perf_counter()
@@ -140,22 +144,25 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
         # against the lumped multi-Hill surrogate (same fibres and area fractions), same window
         win = (0.02, min(0.05, duration_s))
         su = surrogate.load_clamp(load, duration_s=duration_s)
+        su_m = surrogate_m.load_clamp(load, duration_s=duration_s)
         try:
-            V_fe, V_su = window_velocity(df, *win), window_velocity(su, *win)
+            V_fe, V_su, V_sm = window_velocity(df, *win), window_velocity(su, *win), window_velocity(su_m, *win)
         except TraceError:
-            V_fe = V_su = float("nan")
+            V_fe = V_su = V_sm = float("nan")
         counts = [getattr(ls, c, 0) - c0 for c, c0 in zip(("n_factor", "n_krylov", "n_krylov_iterations"), counts0)]
         clamps.append({"load_fraction": load, "t_wall_s": tt, "steps": int(len(df) - 1),
                        "newton_iterations": int(df.newton_iterations.sum()),
                        "t_assembly_s": float(df.t_assembly_s.sum()), "t_solve_s": float(df.t_solve_s.sum()),
                        "V_L0_per_s_late_window": V, "window_s": list(win), "V_fe_window_L0_per_s": V_fe,
                        "V_multi_hill_window_L0_per_s": V_su, "V_rel_error_vs_multi_hill": V_fe / V_su - 1.0,
+                       "V_multi_hill_matrix_window_L0_per_s": V_sm, "V_rel_error_vs_multi_hill_matrix": V_fe / V_sm - 1.0,
                        "error": err,
                        "factorisations": counts[0], "krylov_only_solves": counts[1],
                        "krylov_iterations": counts[2]})
         print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, {int(df.newton_iterations.sum())} Newton"
               f" its, {counts[0]} factorisations, {counts[2]} GMRES its, V={V:.4f},"
-              f" vs multi-Hill {100 * (V_fe / V_su - 1):+.2f} %", file=sys.stderr, flush=True)
+              f" vs multi-Hill {100 * (V_fe / V_su - 1):+.2f} % (with matrix {100 * (V_fe / V_sm - 1):+.2f} %)",
+              file=sys.stderr, flush=True)
         save()
     done = [c for c in clamps if "t_wall_s" in c]
     out["t_curve_s"] = time.perf_counter() - t_curve

@@ -31,11 +31,13 @@ def test_load_clamp_holds_the_prescribed_force_and_shortens(fast):
     assert df2.length_L0.to_numpy()[:n] == pytest.approx(L[:n], rel=1e-12)
 
 
-def test_quadratic_predictor_saves_newton_iterations_same_solution(fast):
+def test_quadratic_predictor_saves_newton_iterations_same_solution():
     """The quadratic extrapolation predictor (default) against the linear one and none:
-    the same trace to Newton's tolerance, fewer iterations."""
-    fast.isometric_state()
-    runs = {k: fast.load_clamp(0.3, duration_s=0.03, ctrl=StepControl(extrapolate=k > 0, extrapolation_order=max(k, 1)))
+    the same trace to Newton's tolerance, fewer iterations (measured on the coarse slow
+    fibre at p = 0.3: 19 / 25 / 44)."""
+    slow = fibre_specimen(PS["slow"], diameter_um=80.0, preset="coarse")
+    slow.isometric_state()
+    runs = {k: slow.load_clamp(0.3, duration_s=0.03, ctrl=StepControl(extrapolate=k > 0, extrapolation_order=max(k, 1)))
             for k in (0, 1, 2)}
     its = {k: int(df.newton_iterations.sum()) for k, df in runs.items()}
     assert its[2] < its[1] < its[0], its

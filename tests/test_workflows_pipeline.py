@@ -30,7 +30,7 @@ def test_pipeline_writes_every_output(serial_run):
     fv = read_table("fv_points", out)
     levels = {"fibre_fast", "fibre_slow", "bundle"}
     assert set(fv.level) == levels
-    assert set(fv.model) == {"fe", "hill_input", "multi_hill", "single_hill_eq"}
+    assert set(fv.model) == {"fe", "hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"}
     fe = fv[fv.model == "fe"]
     assert len(fe) == 9 and (fe.velocity_L0_per_s > 0).all()
     # faster shortening at lower load, fast fibres faster than slow ones
@@ -42,8 +42,9 @@ def test_pipeline_writes_every_output(serial_run):
     bfe = hp[(hp.level == "bundle") & (hp.model == "fe")].iloc[0]
     assert 100 < bfe.P0_kPa < 150 and bfe.P0_kPa_se > 0 and bfe.kc > 0 and bfe.Vmax_L0_per_s > 0
     cv = read_table("crossval", out)
-    assert set(cv.model_a) == {"fe"} and set(cv.model_b) == {"hill_input", "multi_hill", "single_hill_eq"}
-    assert len(cv) == 3 * 3 * 3
+    assert set(cv.model_a) == {"fe"} and set(cv.model_b) == {"hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"}
+    assert len(cv) == 3 * 4 * 3
+    assert set(cv[cv.model_b == "multi_hill_matrix"].level) == levels
     fib = cv[(cv.level == "fibre_fast") & (cv.model_b == "multi_hill")]
     assert fib.rel_error.abs().max() < 0.15          # the FE fibre follows its own Hill law
     sl = read_table("slack", out)

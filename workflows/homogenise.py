@@ -74,6 +74,12 @@ def surrogate_models(cfg: RunConfig, ps, bm, sec) -> dict:
     return models
 
 
+def with_matrix(hb, matrix):
+    """``hb`` (a :class:`surrogate.bundle.HillBundle`) with the matrix's uniaxial stress in parallel."""
+    from surrogate.bundle import HillBundle
+    return HillBundle(hb.units, hb.phi, names=hb.names, matrix=matrix)
+
+
 def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, fe_info,
             progress: bool = True) -> dict:
     """Fits, surrogate runs, tables, parameter files and figures. Returns a summary dict."""
@@ -88,7 +94,7 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
     fv_rows, slack_rows = list(fe_fv), list(fe_slack)
     traces = {(lev, "fe"): tr for lev, tr in fe_traces.items()}
     P_iso = {(lev, "fe"): d["P_iso_kPa"] for lev, d in fe_info.items()}
-    n_runs = sum(len(loads[l]) for l in models) * 2 + len(cfg.fibre_types) * len(cfg.slack_dL)
+    n_runs = sum(len(loads[l]) for l in models) * 3 + len(cfg.fibre_types) * len(cfg.slack_dL)
     bar = tqdm(total=n_runs, desc="surrogate", unit="run", disable=not progress, dynamic_ncols=True)
 
     # input Hill law (steady) and lumped multi-Hill surrogate (time domain)
@@ -98,6 +104,12 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
         fv_rows += rows
         traces[(lev, "multi_hill")] = tr
         P_iso[(lev, "multi_hill")] = hb.isometric_stress()
+        # the same with the matrix in parallel: the 1D counterpart of a homogeneously deforming
+        # 3D body (lateral-free grips, full fibre stretch), which the FE matches to ~2e-3
+        hm = with_matrix(hb, ps.matrix)
+        rows, tr = _clamp_rows(lev, "multi_hill_matrix", hm, loads[lev], dur[lev], cfg, bar)
+        fv_rows += rows
+        traces[(lev, "multi_hill_matrix")] = tr
     for t in cfg.fibre_types:
         hb = models[f"fibre_{t}"]
         for dL in cfg.slack_dL:
@@ -168,7 +180,7 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
     # cross-validation: reference model vs the others, per load
     cv = []
     for lev in models:
-        for other in ("hill_input", "multi_hill", "single_hill_eq"):
+        for other in ("hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"):
             if other == ref[lev]:
                 continue
             sub = fv[(fv.level == lev) & fv.model.isin([ref[lev], other])]

@@ -5,7 +5,10 @@ Levels: ``fibre_<type>`` (one straight fibre per type of ``fibre.types``) and
 law(s) in steady state: each fibre's own law, for the bundle its fibre types in
 parallel with the FE mesh's area fractions, solved directly), ``multi_hill`` (the
 lumped multi-Hill surrogate in the time domain, same protocol and velocity window
-as the FE), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
+as the FE), ``multi_hill_matrix`` (the same with the matrix's uniaxial stress in
+parallel: the exact 1D counterpart of a homogeneously deforming 3D body, i.e. lateral-free
+grips and the full fibre stretch; the source configuration's clamps and isochoric stretch
+differ from it), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
 and area-weighted other parameters, time domain).
 
 Velocity window (SPEC 7: "constant velocity" is an approximation): every load

@@ -118,8 +118,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     surrogate = bundle_surrogate(spec)
     # the same with the SPEC matrix in parallel: the exact 1D counterpart of a homogeneous bundle
     from surrogate import load_parameter_set
-    from surrogate.bundle import HillBundle
-    surrogate_m = HillBundle(surrogate.units, surrogate.phi, names=surrogate.names, matrix=load_parameter_set().matrix)
+    surrogate_m = surrogate.with_matrix(load_parameter_set().matrix)
     clamps = out.setdefault("clamps", [])
     save()
     t_curve = time.perf_counter()

@@ -6,7 +6,7 @@ the body then deforms homogeneously) it prints and writes (JSON, default
 ``benchmarks/out/bundle_configurations.json``) the bundle's isometric stress against the
 area-weighted 1D law, and the load-clamp velocity (window 20-50 ms) against the lumped
 multi-Hill surrogate alone (``fullfem.bundle.bundle_surrogate``) and with the matrix in
-parallel (``HillBundle(..., matrix=...)``, the exact 1D counterpart of the homogeneous
+parallel (``HillBundle.with_matrix``, the exact 1D counterpart of the homogeneous
 configuration: full stretch, free grips).
 
 Usage::
@@ -28,7 +28,6 @@ from fullfem.bundle import bundle_specimen, bundle_surrogate  # noqa: E402
 from fullfem.protocols import Specimen  # noqa: E402
 from homogenize.extract import window_velocity  # noqa: E402
 from surrogate import load_parameter_set  # noqa: E402
-from surrogate.bundle import HillBundle  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -45,7 +44,7 @@ def main(argv=None) -> int:
     for preset in a.presets:
         ref = bundle_specimen(preset=preset, linear_solver="lu_reuse")
         hill = bundle_surrogate(ref)
-        hill_matrix = HillBundle(hill.units, hill.phi, names=hill.names, matrix=ps.matrix)
+        hill_matrix = hill.with_matrix(ps.matrix)
         V1 = {p: window_velocity(hill.load_clamp(p, duration_s=a.duration, dt_s=1e-4), t_a, t_b) for p in a.loads}
         V1m = {p: window_velocity(hill_matrix.load_clamp(p, duration_s=a.duration, dt_s=1e-4), t_a, t_b)
                for p in a.loads}

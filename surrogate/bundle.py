@@ -91,6 +91,21 @@ class HillBundle:
         return cls([params[t] for t in fractions], list(fractions.values()),
                    names=list(fractions), **kw)
 
+    def with_matrix(self, matrix: MatrixParams | None) -> "HillBundle":
+        """The same units, fractions, names, L0 and area with ``matrix`` in parallel (None: without).
+
+        Examples
+        --------
+        >>> from surrogate import load_parameter_set
+        >>> ps = load_parameter_set()
+        >>> hb = HillBundle.from_types(ps, {"fast": 0.5, "slow": 0.5})
+        >>> hm = hb.with_matrix(ps.matrix)
+        >>> hm.names == hb.names and hm.matrix is ps.matrix and hb.matrix is None
+        True
+        """
+        return HillBundle(self.units, self.phi, names=self.names, L0_um=self.L0_um, area_um2=self.area_um2,
+                          matrix=matrix)
+
     # ------------------------------------------------------------------ steady
     @property
     def P0_param_kPa(self) -> float:

@@ -74,12 +74,6 @@ def surrogate_models(cfg: RunConfig, ps, bm, sec) -> dict:
     return models
 
 
-def with_matrix(hb, matrix):
-    """``hb`` (a :class:`surrogate.bundle.HillBundle`) with the matrix's uniaxial stress in parallel."""
-    from surrogate.bundle import HillBundle
-    return HillBundle(hb.units, hb.phi, names=hb.names, matrix=matrix)
-
-
 def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, fe_info,
             progress: bool = True) -> dict:
     """Fits, surrogate runs, tables, parameter files and figures. Returns a summary dict."""
@@ -106,7 +100,7 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
         P_iso[(lev, "multi_hill")] = hb.isometric_stress()
         # the same with the matrix in parallel: the 1D counterpart of a homogeneously deforming
         # 3D body (lateral-free grips, full fibre stretch), which the FE matches to ~2e-3
-        hm = with_matrix(hb, ps.matrix)
+        hm = hb.with_matrix(ps.matrix)
         rows, tr = _clamp_rows(lev, "multi_hill_matrix", hm, loads[lev], dur[lev], cfg, bar)
         fv_rows += rows
         traces[(lev, "multi_hill_matrix")] = tr

@@ -41,7 +41,7 @@ def main(argv=None):
     ap.add_argument("--ny", type=int, default=20)
     ap.add_argument("--nz", type=int, default=52)
     ap.add_argument("--repeat", type=int, default=5, help="assemblies to time")
-    ap.add_argument("--solvers", default="amg,superlu,pardiso")
+    ap.add_argument("--solvers", default="amg,superlu,pardiso,lu_reuse")
     ap.add_argument("--step-solver", default="amg", help="linear solver of the passive Newton step")
     ap.add_argument("--tol", type=float, default=1e-8, help="relative tolerance of iterative solvers")
     ap.add_argument("--superlu-max-dofs", type=float, default=30000,

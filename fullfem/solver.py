@@ -293,10 +293,12 @@ class AutoSolver:
     same velocity to 1e-10; on the 'source' bundle a GMRES iteration costs one float32
     triangular solve, ~0.13 s, and a 0.1 s clamp at p = 0.3 takes 46 s). With pypardiso
     installed the LU path factors with PARDISO from ``PARDISO_MIN_EQ`` equations: on the
-    25k-node block (67k dofs, benchmarks/fe_assembly.py) one solve takes 2.7 s (SuperLU with
-    nested dissection 12.9 s, amg 35 s with 303 CG iterations; pypardiso's spsolve, i.e.
-    the ``pardiso`` solver) and the passive 2 % Newton step 6.6 s instead of 18.3 s; the
-    source bundle's force-velocity curve 3.1 min instead of 8.7 (benchmarks/bundle_bench.py).
+    25k-node block (67k dofs, benchmarks/fe_assembly.py) one solve takes 1.6 s (lu_reuse's
+    first solve: float32 LDL^T by :mod:`fullfem.pardiso` + FGMRES to 1e-8; median of 3 runs),
+    3.3 s with pypardiso's spsolve (the ``pardiso`` solver; 2.7 s in an earlier run), SuperLU
+    with nested dissection 12.9 s, amg 26-35 s with 303 CG iterations; the passive 2 %
+    Newton step takes 6.1-7.0 s instead of 18.3 s; the source bundle's force-velocity curve
+    3.1 min instead of 8.7 (benchmarks/bundle_bench.py).
     """
 
     name = "auto"

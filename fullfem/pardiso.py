@@ -154,11 +154,9 @@ class PardisoLDL:
 
     def free(self) -> None:
         """Release PARDISO's memory (factors and analysis)."""
-        pt, self._pt = self._pt, None
-        if pt is not None:
-            self._pt = pt
+        if self._pt is not None:
             try:
-                self._call(-1)
+                self._call(-1)                    # (a failing phase -1 does not recurse here)
             finally:
                 self._pt = None
 

@@ -331,7 +331,7 @@ class Specimen:
                     f" is at t = {t:.6g} s", pd.DataFrame(rows), {"t_s": t, "error": str(err)})
             at_stop = abs(t + h - nxt) <= 1e-12 * max(nxt, 1.0)
             # the first step of a segment is a jump (release, ramp start): not extrapolated from
-            hist = [] if at_stop or not seg_steps else (hist + [(U_old, h, mode)])[-2:]
+            hist = [] if at_stop or not seg_steps else (hist + [(U_old, h, mode)])[-max(1, ctrl.extrapolation_order):]
             seg_steps = 0 if at_stop else seg_steps + 1
             t += h
             n += 1

@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .pardiso import PardisoError, PardisoLDL
+from .pardiso import PardisoError, PardisoLDL, _pardiso_function
 
 AUTO_AMG_MIN_EQ = 120000
 ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
@@ -77,10 +77,10 @@ class PermutedLU:
 @functools.lru_cache(maxsize=None)
 def pardiso_available() -> bool:
     """True if pypardiso (MKL PARDISO) can be imported and finds its library (checked once
-    per process: the library search takes ~0.2 s)."""
+    per process: the library search takes ~0.2 s; the entry point found here is the one
+    :class:`fullfem.pardiso.PardisoLDL` calls)."""
     try:
-        import pypardiso
-        pypardiso.PyPardisoSolver()
+        _pardiso_function()
         return True
     except Exception:  # noqa: BLE001  (ImportError, or MKL's library not found)
         return False

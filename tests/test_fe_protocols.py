@@ -38,10 +38,10 @@ def test_quadratic_predictor_saves_newton_iterations_same_solution():
     slow = fibre_specimen(PS["slow"], diameter_um=80.0, preset="coarse")
     slow.isometric_state()
     runs = {k: slow.load_clamp(0.3, duration_s=0.03, ctrl=StepControl(extrapolate=k > 0, extrapolation_order=max(k, 1)))
-            for k in (0, 1, 2)}
+            for k in (0, 1, 2, 3)}
     its = {k: int(df.newton_iterations.sum()) for k, df in runs.items()}
     assert its[2] < its[1] < its[0], its
-    for k in (0, 1):
+    for k in (0, 1, 3):                     # order 3 keeps three past states (cubic predictor)
         assert len(runs[k]) == len(runs[2])
         np.testing.assert_allclose(runs[k].length_um, runs[2].length_um, rtol=1e-9)
 

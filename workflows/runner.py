@@ -280,9 +280,8 @@ def make_client(workers: int | None, scheduler: str | None):
     from dask.distributed import Client, LocalCluster
     if scheduler:
         return Client(scheduler, timeout="10s")
-    n = workers if workers else max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                                    else (os.cpu_count() or 1))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = workers if workers else max(1, cores)
     # one share of the cores per worker process for numba's threaded assembly (dask's nanny
     # already gives MKL/OpenMP one thread each); the workers inherit it, a user's setting wins
     saved = os.environ.get("NUMBA_NUM_THREADS")

@@ -101,6 +101,7 @@ def main(argv=None):
         th = prob.theta
         steps.append(dict(step=k, displacement_um=d, stretch=1.0 + d / args.lz, force_nN=force,
                           nominal_stress_kPa=force / (args.lx * args.ly), iterations=rec.iterations,
+                          accurate_retry=rec.accurate_retry, first_attempt_iterations=rec.first_attempt_iterations,
                           relative_residuals=rec.relative_residuals.tolist(),
                           t_assembly_s=rec.t_assembly, t_solve_s=rec.t_solve, t_wall_s=wall,
                           J_gauss_min=float(J.min()), J_gauss_max=float(J.max()),
@@ -110,6 +111,7 @@ def main(argv=None):
         tot["wall"] += wall
         print(f"step {k:2d}  lambda {1 + d / args.lz:.3f}  F(z=L) {force:12.4f} nN"
               f"  P {force / (args.lx * args.ly):8.4f} kPa  iters {rec.iterations}"
+              f"{f' (after {rec.first_attempt_iterations} stalled)' if rec.accurate_retry else ''}"
               f"  res {' '.join(f'{r:.1e}' for r in rec.relative_residuals)}"
               f"  theta [{th.min():.5f}, {th.max():.5f}]  t {wall:.2f} s")
     n_it = sum(s["iterations"] for s in steps)

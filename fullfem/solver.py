@@ -182,6 +182,7 @@ class AMGSolver:
     """
 
     name = "amg"
+    iterative = True        # solves to a tolerance, not exactly (see newton)
 
     def __init__(self, max_iter: int = 300):
         import pyamg  # noqa: F401  (fail early if missing)
@@ -302,6 +303,7 @@ class AutoSolver:
     """
 
     name = "auto"
+    iterative = True
 
     def __init__(self):
         self._lu = ReusedLUSolver()
@@ -432,6 +434,7 @@ class ReusedLUSolver:
     """
 
     name = "lu_reuse"
+    iterative = True
 
     def reset(self, seed: LUSeed | None = None) -> None:
         """Forget the stored factorisation, so that what follows does not depend on the past;
@@ -613,15 +616,33 @@ class NewtonRecord:
     t_assembly: float = 0.0
     t_solve: float = 0.0
     t_total: float = 0.0
+    accurate_retry: bool = False       # solved again with accurate linear solves after stagnating
+    first_attempt_iterations: int = 0  # iterations of the abandoned first attempt
 
     @property
     def relative_residuals(self) -> np.ndarray:
         return np.asarray(self.residuals) / max(self.reference, 1e-300)
 
 
+ACCURATE_LINEAR_RTOL = 1e-10   # relative tolerance of every linear solve in Newton's accurate retry
+
+
 def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol=1e-8, utol=1e-4,
-           atol=1e-12, max_iter=25, max_backtracks=6, near_null=None, where=""):
+           atol=1e-12, max_iter=25, max_backtracks=6, near_null=None, where="", retry_accurate=True):
     """Solve R(U) = 0 on the free equations by Newton-Raphson with backtracking.
+
+    Linear solves are inexact where the solver is iterative (``linear_solver.iterative``,
+    e.g. ``lu_reuse`` or ``amg``): their tolerance follows the residual
+    (:func:`linear_tolerance`). Along soft modes of the tangent (a slender specimen's
+    lateral bending and torsion with free grips: eigenvalues ~1e-5 of the axial ones) the
+    linear error of such a solve becomes a large displacement error, whose geometric
+    nonlinearity the next Newton steps cannot remove (the exact Newton step then overshoots
+    and the line search stalls at factors ~0.01; measured on the free-grip Mooney-Rivlin
+    block of ``benchmarks/passive_block.py``). So Newton *detects stagnation* (two
+    consecutive line-search cuts, or two iterations that each keep more than half of the
+    residual) and, with ``retry_accurate``, solves the step once more from ``U0`` with
+    every linear solve to ``ACCURATE_LINEAR_RTOL`` (``record.accurate_retry`` is then True
+    and ``record.first_attempt_iterations`` counts the abandoned iterations).
 
     Parameters
     ----------
@@ -647,8 +668,29 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
     Raises
     ------
     ConvergenceError if not converged in ``max_iter`` iterations or the line
-    search fails; ``info`` holds ``where`` and the residual sequence.
+    search fails (also after the accurate retry); ``info`` holds ``where`` and the
+    residual sequence.
     """
+    kw = dict(dU_presc=dU_presc, presc=presc, rtol=rtol, utol=utol, atol=atol, max_iter=max_iter,
+              max_backtracks=max_backtracks, near_null=near_null, where=where)
+    inexact = bool(getattr(linear_solver, "iterative", False))
+    try:
+        return _newton(evaluate, U0, free, linear_solver, tol_cap=None, detect_stagnation=inexact and retry_accurate, **kw)
+    except ConvergenceError as exc:
+        if not (inexact and retry_accurate) or exc.info.get("reason") == "inadmissible":
+            raise
+        first = exc.info.get("record")
+    U, rec = _newton(evaluate, U0, free, linear_solver, tol_cap=ACCURATE_LINEAR_RTOL, detect_stagnation=False, **kw)
+    rec.accurate_retry = True
+    rec.first_attempt_iterations = first.iterations if first is not None else 0
+    rec.t_total += first.t_total if first is not None else 0.0
+    return U, rec
+
+
+def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, atol, max_iter,
+            max_backtracks, near_null, where, tol_cap, detect_stagnation):
+    """One Newton attempt of :func:`newton`; every linear tolerance is capped at ``tol_cap``
+    (None: no cap), and with ``detect_stagnation`` a stalling iteration fails at once."""
     t0 = time.perf_counter()
     rec = NewtonRecord()
     U = U0.copy()
@@ -657,7 +699,7 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
     rec.t_assembly += time.perf_counter() - ta
     if not ok:
         raise ConvergenceError(f"{where}: inadmissible initial state (inverted element or CE failure)",
-                               {"where": where, "iterations": 0, "residuals": []})
+                               {"where": where, "iterations": 0, "residuals": [], "reason": "inadmissible"})
     rnorm = float(np.linalg.norm(R))
     jump = dU_presc is not None and presc is not None and presc.size and np.any(dU_presc != 0)
     rhs_extra = (Kfp @ dU_presc) if jump else None
@@ -666,12 +708,14 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
     rec.residuals.append(r0)
     du_ok = True
 
-    def fail(msg):
+    def fail(msg, reason="diverged"):
         rec.t_total = time.perf_counter() - t0
         raise ConvergenceError(f"{where}: {msg}; relative residuals "
                                f"{np.array2string(rec.relative_residuals, precision=2)}",
-                               {"where": where, "iterations": rec.iterations,
+                               {"where": where, "iterations": rec.iterations, "reason": reason,
                                 "residuals": list(rec.residuals), "record": rec})
+
+    n_stalled = 0                      # consecutive iterations that cut the step or kept > half the residual
 
     while True:
         if not jump:
@@ -691,6 +735,8 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
         bnorm = float(np.linalg.norm(b))
         # the Dirichlet predictor is solved accurately: it sets up the whole step
         tol = 1e-6 if jump else linear_tolerance(bnorm, rec.reference, rtol)
+        if tol_cap is not None:
+            tol = min(tol, tol_cap)
         try:
             du = linear_solver.solve(K, b, tol, near_null)
         except (LinearSolverError, RuntimeError) as exc:
@@ -718,12 +764,16 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
                 eta *= 0.5
                 continue
             eta *= 0.5 if not okt else max(0.1, min(0.5, 0.5 * bnorm ** 2 / (rt ** 2 + bnorm ** 2)))
-        jump = False
+        was_jump, jump = jump, False
+        stalled = not was_jump and (eta < 1.0 or rt > 0.5 * bnorm)
         U, R, K, Kfp, ref, rnorm = Ut, Rt, Kt, Kfpt, reft, rt
         dn = eta * float(np.linalg.norm(du))
         rec.increments.append(dn)
         rec.steps.append(eta)
         rec.residuals.append(rnorm)
         du_ok = dn <= utol * max(float(np.linalg.norm(U[free])), 1.0)
+        n_stalled = n_stalled + 1 if stalled else 0
+        if detect_stagnation and n_stalled >= 2 and not (rnorm <= rtol * max(rec.reference, ref) or rnorm <= atol):
+            fail(f"Newton stagnated at iteration {rec.iterations}", reason="stagnated")
     rec.t_total = time.perf_counter() - t0
     return U, rec

@@ -1,0 +1,117 @@
+"""The default linear solver converges wherever a direct solve does (issue: solver stall).
+
+The passive Mooney-Rivlin block of ``benchmarks/passive_block.py`` (50 x 50 x 500 um,
+stretched 10 % in 10 steps) stalled with ``--solver auto`` and free lateral grips: the
+inexact GMRES solves of ``lu_reuse`` put a small residual into the slender block's soft
+modes (lateral bending and torsion of the free end, tangent eigenvalues ~5e-3 nN/um
+against ~1e2 axially), the displacement error that follows is large and geometrically
+nonlinear, and even exact Newton steps from there are cut to ~0.01 by the line search
+(relative residual stuck at 1.09e-6 from step 9). Newton now detects the stagnation and
+solves the step again with accurate linear solves (:func:`fullfem.solver.newton`).
+"""
+import numpy as np
+import pytest
+
+from fullfem.dofs import DofMap
+from fullfem.material import mooney_rivlin
+from fullfem.mesh import block_mesh
+from fullfem.problem import Problem
+from fullfem.solver import ACCURATE_LINEAR_RTOL, make_linear_solver, newton
+
+# final-step forces (nN) of the 10 x 10 x 100 block with a direct solve per Newton iteration
+# (pypardiso, ``python benchmarks/passive_block.py --material mooney-rivlin --nx 10 --ny 10
+# --nz 100 --grip free|rigid --solver pardiso``; SuperLU gives the same to 1e-10)
+DIRECT_10x10x100 = {"free": 1724.6020318905776, "rigid": 1741.4108306289472}
+
+
+def stretch_block(n, grip, solver, steps=10, stretch=1.1, retry=True, rtol=1e-8):
+    """Stretch the block to ``stretch`` in ``steps`` steps; returns (forces nN, records)."""
+    nx, nz = n
+    L = 500.0
+    mesh = block_mesh(50.0, 50.0, L, nx, nx, nz)
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))
+    top = mesh.nodes_where(2, L)
+    sec = bc.rigid_section(top, axis=2, fix_lateral=True) if grip == "rigid" else None
+    if sec is None:
+        bc.fix(top, 2, 0.0)
+    prob = Problem(mesh, bc, matrix=mooney_rivlin(1.25, 0.0, 1000.0), linear_solver=solver)
+    if not retry:
+        prob.linear_solver.iterative = False       # what Newton did before: no stagnation check
+    forces, records = [], []
+    for k in range(1, steps + 1):
+        d = L * (stretch - 1.0) * k / steps
+        if sec is None:
+            prob.dofs.set_values(top, 2, d)
+        else:
+            prob.set_displacement(sec, d)
+        records.append(prob.step(dt=1.0, activation=0.0, rtol=rtol).record)
+        forces.append(prob.reaction(top, 2))
+    return np.array(forces), records
+
+
+@pytest.mark.parametrize("grip", ["free", "rigid"])
+@pytest.mark.parametrize("n", [(3, 30), (5, 50)])
+def test_auto_solver_converges_like_a_direct_solve(n, grip):
+    """Newton's default tolerance (rtol 1e-8 of the Dirichlet predictor's residual, ~2e-3 nN
+    here) leaves up to ~5e-6 of the force free along the soft modes, so the two solvers are
+    compared at rtol 1e-10 (measured: 2e-8 apart); the stall case runs at the default."""
+    f_auto, recs = stretch_block(n, grip, "auto")
+    assert all(r.converged for r in recs)
+    assert max(r.iterations for r in recs) <= 6
+    if (n, grip) == ((5, 50), "free"):
+        # the case of the issue: some steps stagnate first and are solved again accurately
+        assert any(r.accurate_retry for r in recs)
+    f_auto, recs = stretch_block(n, grip, "auto", rtol=1e-10)
+    f_direct, _ = stretch_block(n, grip, "superlu", rtol=1e-10)
+    np.testing.assert_allclose(f_auto, f_direct, rtol=1e-7)
+
+
+@pytest.mark.parametrize("grip", ["free", "rigid"])
+def test_auto_solver_converges_on_the_fine_block(grip):
+    f_auto, recs = stretch_block((10, 100), grip, "auto")
+    assert all(r.converged for r in recs)
+    assert f_auto[-1] == pytest.approx(DIRECT_10x10x100[grip], rel=1e-6)
+
+
+def test_without_the_retry_the_free_block_stalls():
+    """The regression the retry fixes: same block, stagnation check off -> Newton fails."""
+    from fullfem.solver import ConvergenceError
+    with pytest.raises(ConvergenceError, match="did not converge|line search"):
+        stretch_block((5, 50), "free", "auto", retry=False)
+
+
+def test_newton_retries_accurately_after_stagnation():
+    """A scripted inexact solver: each solve looser than 1e-9 leaves a fixed share of the
+    right-hand side in a soft direction of a nonlinear 2-equation problem; Newton detects
+    that the iterations stall and solves the step again to ACCURATE_LINEAR_RTOL."""
+    tols = []
+
+    class Sloppy:
+        iterative = True
+
+        def solve(self, K, b, tol, near_null=None):
+            tols.append(tol)
+            x = np.linalg.solve(K.toarray(), b)
+            if tol > 1e-9:                                  # inexact: pollute the soft mode
+                x = x + np.array([0.0, 50.0]) * np.linalg.norm(b)
+            return x
+
+    import scipy.sparse as sp
+
+    def evaluate(U, want_K):
+        u, v = U
+        R = np.array([u + 5.0 * v * v - 1.0, 1e-2 * v + u * v])   # soft in v, coupled
+        K = sp.csr_matrix([[1.0, 10.0 * v], [v, 1e-2 + u]]) if want_K else None
+        return R, K, None, 1.0, True
+
+    U, rec = newton(evaluate, np.zeros(2), np.arange(2), Sloppy(), rtol=1e-12, max_iter=25)
+    assert rec.converged and rec.accurate_retry and rec.first_attempt_iterations >= 2
+    assert min(tols) <= ACCURATE_LINEAR_RTOL
+    np.testing.assert_allclose(U, [1.0, 0.0], atol=1e-10)
+    # a direct solver (not iterative) is never retried: the same failure is raised at once
+    with pytest.raises(Exception):
+        s = Sloppy()
+        s.iterative = False
+        newton(evaluate, np.zeros(2), np.arange(2), s, rtol=1e-12, max_iter=25)
+    assert make_linear_solver("superlu").__class__.__dict__.get("iterative", False) is False

@@ -49,7 +49,7 @@ def main(argv=None):
     ap.add_argument("--types", nargs="+", default=["fast", "slow"])
     ap.add_argument("--loads", nargs="+", type=float, default=[0.1, 0.3, 0.5, 0.7, 0.9])
     ap.add_argument("--slack", nargs="+", type=float, default=[0.09, 0.11, 0.13, 0.15])
-    ap.add_argument("--fibre-stretch", nargs="+", default=["isochoric"], dest="stretch")
+    ap.add_argument("--fibre-stretch", nargs="+", default=["full"], dest="stretch")
     ap.add_argument("--grips", nargs="+", default=["clamped"], choices=["clamped", "free"])
     ap.add_argument("--diameter-um", type=float, default=80.0)
     ap.add_argument("--window", nargs=2, type=float, default=[0.02, 0.05], metavar=("T_A", "T_B"))

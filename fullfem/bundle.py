@@ -41,6 +41,7 @@ from surrogate.bundle import HillBundle
 from surrogate.params import FibreParams
 
 from .bundle_mesh import BUNDLE_PRESETS, BundleMesh, bundle_mesh
+from .material import DEFAULT_FIBRE_STRETCH
 from .mesh import Mesh
 from .protocols import Specimen
 from .section import Section, load_synthetic_section
@@ -90,7 +91,7 @@ class BundleSpecimen(Specimen):
     """
 
     def __init__(self, section: Section, bmesh: BundleMesh, matrix=None, linear_solver="auto",
-                 name="bundle"):
+                 name="bundle", fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped"):
         params, set_of = parameter_sets(section)
         type_of_id = np.zeros(int(bmesh.fibre_ids.max()) + 1, np.int64)
         set_of_id = np.zeros_like(type_of_id)
@@ -100,7 +101,8 @@ class BundleSpecimen(Specimen):
         mesh = Mesh(bmesh.nodes_um, bmesh.hexes, fibre_id=bmesh.fibre_id,
                     fibre_type=type_of_id[bmesh.fibre_id], fibre_param_set=set_of_id[bmesh.fibre_id])
         super().__init__(mesh, params, fibre_of=set_of_id[bmesh.fibre_id], group_of=bmesh.fibre_id,
-                         matrix=matrix, linear_solver=linear_solver, name=name)
+                         matrix=matrix, linear_solver=linear_solver, name=name,
+                         fibre_stretch=fibre_stretch, grips=grips)
         self.section = section
         self.bundle_mesh = bmesh
         self.type_names = tuple(section.types)
@@ -138,7 +140,8 @@ class BundleSpecimen(Specimen):
 
 
 def bundle_specimen(section: Section | None = None, preset: str = "coarse", params=None, matrix=None,
-                    linear_solver: str = "auto", **mesh_kw) -> BundleSpecimen:
+                    linear_solver: str = "auto", fibre_stretch: str = DEFAULT_FIBRE_STRETCH,
+                    grips: str = "clamped", **mesh_kw) -> BundleSpecimen:
     """The bundle of ``section`` as a :class:`BundleSpecimen` (clamped at z = 0, rigid grip at z = L0).
 
     Parameters
@@ -151,6 +154,8 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : 'auto' | 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' (:mod:`fullfem.solver`;
         'lu_reuse' reuses factorisations across Newton iterations and steps) or a solver object
+    fibre_stretch, grips : see :class:`fullfem.protocols.Specimen` ('full' and 'clamped', the
+        source configuration, by default; 'free' grips give the homogeneous configuration)
     **mesh_kw : override the preset's :func:`fullfem.bundle_mesh.bundle_mesh` arguments
         (``mesh_pixel_um``, ``n_axial``, ``length_um``, ``smooth_iterations``)
     """
@@ -164,7 +169,8 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
     kw = {**BUNDLE_PRESETS[preset], **mesh_kw}
     bm = bundle_mesh(section, **kw)
     return BundleSpecimen(section, bm, matrix=matrix, linear_solver=linear_solver,
-                          name=f"bundle {section.n_fibres} fibres {preset}")
+                          name=f"bundle {section.n_fibres} fibres {preset}", fibre_stretch=fibre_stretch,
+                          grips=grips)
 
 
 def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", section: Section | None = None,

@@ -27,9 +27,12 @@ with I1~ = J^(-2/3) I1, I2~ = J^(-4/3) I2.
 
 Fibre term
 ----------
-lambda_f = sqrt(n0 . C~ n0) = J^(-1/3) sqrt(I4) (isochoric, SPEC section 3; the
-default) or, as an option (``fibre_stretch="full"``, like FEBio's coupled fibre
-materials), lambda_f = sqrt(I4) = |F n0|, with
+lambda_f = sqrt(I4) = |F n0| (the full stretch, SPEC section 3, ``fibre_stretch="full"``,
+the default; like FEBio's coupled fibre materials) or, as an option for comparison with
+uncoupled formulations, the isochoric lambda_f = sqrt(n0 . C~ n0) = J^(-1/3) sqrt(I4)
+(``fibre_stretch="isochoric"``: the deviatoric fibre stress then dilates the matrix, J ~ 1.02
+at full activation with k_mv = 1000 kPa, which costs ~1 % of the isometric stress and moves
+the slack-test intercept by ~12 %; measured with ``benchmarks/fibre_verification.py``), with
 P_fib, dP_fib/dlambda_f from :func:`surrogate.hill.ce_update`. The fibre
 contributes as a pseudo-energy psi(lambda_f) with psi' = P_fib and
 psi'' = dP_fib/dlambda_f (the algorithmic tangent of the CE update), so the first
@@ -204,6 +207,7 @@ def fibre_stretch_full(I4, sg, sh):
 
 
 FIBRE_STRETCH = {"isochoric": 1, "full": 2}
+DEFAULT_FIBRE_STRETCH = "full"     # SPEC section 3 (decided after measurement)
 
 
 @njit(cache=True)

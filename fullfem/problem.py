@@ -37,7 +37,7 @@ import numpy as np
 from .assembly import SparsityPattern, scatter_matrix, scatter_vector
 from .dofs import DofMap, RigidSection
 from .element import N_GP_OUT, element_loop
-from .material import FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
+from .material import DEFAULT_FIBRE_STRETCH, FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
 from .mesh import DN_GAUSS, Mesh
 from .solver import ConvergenceError, NearNull, NewtonRecord, make_linear_solver, newton, rigid_body_modes
 
@@ -97,13 +97,13 @@ class Problem:
     lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
     linear_solver : 'superlu' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solver`)
     chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
-    fibre_stretch : 'isochoric' (SPEC section 3, sqrt(n0.C~n0), default) or 'full'
-        (sqrt(n0.C n0), like FEBio's coupled fibres)
+    fibre_stretch : 'full' (SPEC section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
+        coupled fibres) or 'isochoric' (sqrt(n0.C~n0), see :mod:`fullfem.material`)
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
                  fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096,
-                 fibre_stretch="isochoric"):
+                 fibre_stretch=DEFAULT_FIBRE_STRETCH):
         self.mesh = mesh
         m = mesh.n_elements
         if fibre_stretch not in FIBRE_STRETCH:

@@ -32,6 +32,7 @@ from surrogate import hill
 from surrogate.params import FibreParams
 
 from .dofs import DofMap
+from .material import DEFAULT_FIBRE_STRETCH
 from .mesh import Mesh
 from .problem import Problem
 from .solver import ConvergenceError
@@ -85,7 +86,7 @@ class Specimen:
     group_of : per-element group (e.g. mesh ``fibre_id``) for per-group stresses
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : see :mod:`fullfem.solver`
-    fibre_stretch : 'isochoric' (SPEC, default) or 'full' (see :mod:`fullfem.material`)
+    fibre_stretch : 'full' (SPEC section 3, |F n0|, default) or 'isochoric' (see :mod:`fullfem.material`)
     grips : 'clamped' (default, as in the source: lateral motion fixed at both end
         sections) or 'free' (lateral motion free at both ends, only the rigid-body
         modes removed: a prismatic body then deforms homogeneously, which isolates the
@@ -94,7 +95,7 @@ class Specimen:
 
     def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,
                  group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen",
-                 fibre_stretch: str = "isochoric", grips: str = "clamped"):
+                 fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped"):
         if isinstance(fibre_params, FibreParams):
             fibre_params = [fibre_params]
         self.fibre_params = list(fibre_params)
@@ -158,8 +159,9 @@ class Specimen:
         per step, to 1e4 s; L-stable, so the long steps damp the slow isometric transient;
         a step that fails is cut back) of the activation from rest, until the grip force
         changes by less than ``tol`` (relative). Growth x30 instead of x3: 'medium' bundle
-        48 -> 31 s, 'source' fibre 2.2 -> 1.2 s, same P_iso to 1e-8. With the SPEC's isochoric fibre stretch the body is not
-        undeformed at this state: the deviatoric fibre stress dilates the nearly
+        48 -> 31 s, 'source' fibre 2.2 -> 1.2 s, same P_iso to 1e-8. With the full fibre stretch
+        (default) a fibre's isometric state is F = I; with the optional isochoric stretch the
+        body is not undeformed at this state: the deviatoric fibre stress dilates the nearly
         incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once, reused by every
         release.
         """
@@ -471,7 +473,7 @@ def _axis_nodes(xyz):
 
 
 def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",
-                   matrix=None, linear_solver: str = "auto", fibre_stretch: str = "isochoric",
+                   matrix=None, linear_solver: str = "auto", fibre_stretch: str = DEFAULT_FIBRE_STRETCH,
                    grips: str = "clamped", **mesh_kw) -> Specimen:
     """A single straight fibre (O-grid cylinder, L0 = 500 um) as a :class:`Specimen`."""
     from .meshgen import CYLINDER_PRESETS, cylinder_mesh

@@ -1,32 +1,53 @@
-"""The 3D bundle against its exact-as-possible 1D counterpart.
+"""The 3D bundle against its exact 1D counterpart (SPEC section 7).
 
-With lateral-free grips and the non-isochoric fibre stretch, the bonded 19-fibre
-bundle equals the lumped multi-Hill model plus the matrix in parallel to a few 1e-3;
-the source configuration's gap (clamped grips, isochoric stretch, about -3.5 % at
-p = 0.3) is therefore the clamps' and the isochoric stretch's, not the bundle's.
+With lateral-free grips and the full fibre stretch (the default) the bonded 19-fibre bundle
+deforms homogeneously and equals the lumped multi-Hill model plus the matrix in parallel
+(``multi_hill_matrix``). Fidelity-issue tolerances: isometric stress 0.1 %, load-clamp
+velocity 0.5 % at every load from p = 0.05 to 0.95, isovelocity tension 0.5 %, J within
+1e-3 of 1 in the isometric state (coarse mesh, window 20-50 ms). The source configuration
+(clamped grips) differs by the clamps' 3D effect (tests/test_bundle_protocols.py).
 """
+import numpy as np
 import pytest
 
 from fullfem.bundle import bundle_specimen, bundle_surrogate
-from fullfem.protocols import Specimen
 from homogenize.extract import window_velocity
 from surrogate import load_parameter_set
-from surrogate.bundle import HillBundle
+
+LOADS = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 0.95)
 
 
 def velocity(df, t_a=0.02, t_b=0.05):
     return window_velocity(df, t_a, t_b)
 
 
-def test_free_grip_bundle_equals_multi_hill_with_matrix():
+@pytest.fixture(scope="module")
+def homogeneous():
     ps = load_parameter_set()
-    ref = bundle_specimen(preset="coarse")
-    hb = bundle_surrogate(ref, per="type")
-    sp = Specimen(ref.mesh, ref.fibre_params, fibre_of=ref.problem.fib_of, group_of=ref.group_of,
-                  fibre_stretch="full", grips="free")
-    one_d = HillBundle(hb.units, hb.phi, names=hb.names, matrix=ps.matrix)
-    assert sp.isometric_state() == pytest.approx(one_d.isometric_stress(), rel=1e-9)
-    for p in (0.1, 0.6):
-        v3 = velocity(sp.load_clamp(p, duration_s=0.05))
-        v1 = velocity(one_d.load_clamp(p, duration_s=0.05, dt_s=1e-4))
-        assert v3 == pytest.approx(v1, rel=5e-3), p
+    sp = bundle_specimen(preset="coarse", grips="free")
+    one_d = bundle_surrogate(sp, per="type").with_matrix(ps.matrix)
+    return sp, one_d
+
+
+def test_free_grip_bundle_isometric_state_is_the_1d_one(homogeneous):
+    sp, one_d = homogeneous
+    assert sp.isometric_state() == pytest.approx(one_d.isometric_stress(), rel=1e-9)   # issue: 1e-3
+    assert np.abs(sp.problem.gauss_J() - 1.0).max() < 1e-9                            # issue: 1e-3
+
+
+@pytest.mark.parametrize("p", LOADS)
+def test_free_grip_bundle_load_clamp_equals_multi_hill_with_matrix(homogeneous, p):
+    sp, one_d = homogeneous
+    v3 = velocity(sp.load_clamp(p, duration_s=0.05))
+    v1 = velocity(one_d.load_clamp(p, duration_s=0.05, dt_s=1e-4))
+    assert v3 == pytest.approx(v1, rel=5e-3), p
+
+
+def test_free_grip_bundle_isovelocity_tension_equals_multi_hill_with_matrix(homogeneous):
+    sp, one_d = homogeneous
+    for V in (0.1, 0.3):
+        df = sp.isovelocity(V, duration_s=0.04)
+        d1 = one_d.isovelocity(V, duration_s=0.04, dt_s=1e-4)
+        for t in (0.01, 0.02, 0.04):
+            assert np.interp(t, df.time_s, df.stress_kPa) == pytest.approx(
+                np.interp(t, d1.time_s, d1.stress_kPa), rel=5e-3), (V, t)

@@ -52,9 +52,10 @@ def test_isometric_activation_rises_to_the_steady_state(fast):
     s = df.stress_kPa.to_numpy()
     rise = s[: np.argmax(s > 0.99 * P_iso)]
     assert s[0] == pytest.approx(0.0, abs=1e-9) and rise.size > 5 and np.all(np.diff(rise) > 0)
-    # slight overshoot (3D redistribution), then slow relaxation to the steady state
-    tail = s[np.argmax(s):]
-    assert s.max() < 1.001 * P_iso and np.all(np.diff(tail) < 0)
+    # with the full fibre stretch the body stays undeformed (F = I) and the stress rises
+    # monotonically to the 1D law's isometric stress (the isochoric stretch gave a slight
+    # overshoot from the matrix's dilation, then a slow relaxation)
+    assert np.all(np.diff(s) >= -1e-9 * P_iso) and s.max() < (1 + 1e-9) * P_iso
     assert s[-1] == pytest.approx(P_iso, rel=2e-4)
     assert df.length_L0.to_numpy() == pytest.approx(1.0)
     assert fast.isometric_state() == P_iso                     # state restored afterwards

@@ -22,7 +22,7 @@ def distorted_cube(n=3, amp=0.12, seed=0):
     return Mesh(x, m.hexes), inner
 
 
-@pytest.mark.parametrize("material", ["spec+fibre", "neo-hookean"])
+@pytest.mark.parametrize("material", ["spec+fibre", "spec+fibre-isochoric", "neo-hookean"])
 def test_patch_test_affine_field_is_exact(material):
     mesh, inner = distorted_cube()
     H = np.array([[0.04, 0.01, -0.02], [0.0, -0.03, 0.015], [0.02, 0.01, 0.08]])
@@ -31,8 +31,9 @@ def test_patch_test_affine_field_is_exact(material):
     bc = DofMap(mesh.n_nodes)
     bc.fix(bnd, (0, 1, 2), (x[bnd] @ H.T))
     n0 = np.array([0.2, 0.1, 1.0])
-    kw = (dict(matrix=spec_matrix(), fibre_params=[FAST], n0=n0) if material == "spec+fibre"
-          else dict(matrix=neo_hookean(2.5, 100.0)))
+    stretch = "isochoric" if material.endswith("isochoric") else "full"
+    kw = (dict(matrix=spec_matrix(), fibre_params=[FAST], n0=n0, fibre_stretch=stretch)
+          if material.startswith("spec+fibre") else dict(matrix=neo_hookean(2.5, 100.0)))
     prob = Problem(mesh, bc, linear_solver="superlu", **kw)
     prob.step(dt=1.0, activation=0.0, rtol=1e-12)
     u = prob.node_displacements()
@@ -41,19 +42,20 @@ def test_patch_test_affine_field_is_exact(material):
     J = prob.gauss_J()
     np.testing.assert_allclose(J, np.linalg.det(F), rtol=1e-11)       # constant stress state
     np.testing.assert_allclose(prob.theta, np.linalg.det(F), rtol=1e-11)
-    if material == "spec+fibre":
+    if material.startswith("spec+fibre"):
         n = n0 / np.linalg.norm(n0)
-        lf = np.linalg.det(F) ** (-1 / 3) * np.linalg.norm(F @ n)
+        lf = np.linalg.det(F) ** (-1 / 3 if stretch == "isochoric" else 0.0) * np.linalg.norm(F @ n)
         P = prob.fibre_stress()
         np.testing.assert_allclose(P, 4 * FAST.P0_kPa * (lf - 1) ** 2, rtol=1e-9)
     assert np.abs(prob.f_node[inner]).max() < 1e-10
 
 
-def uniaxial_closed_form(lam, mp=PS.matrix, fib=FAST, pfib=None):
+def uniaxial_closed_form(lam, mp=PS.matrix, fib=FAST, pfib=None, stretch="full"):
     """Nominal axial stress (kPa) and lateral stretch of the SPEC law + PE, lateral faces free.
 
     W(l1, l2, l3) = a1 exp[a2 (I1~ - 3)] + k/2 (J^2 - 1 - 2 ln J) + psi_PE(lambda_f),
-    lambda_f = J^(-1/3) l3, psi_PE' = 4 P0 (lambda_f - 1)^2; P_i = dW / dl_i.
+    lambda_f = l3 (``stretch="full"``) or J^(-1/3) l3 (``"isochoric"``),
+    psi_PE' = 4 P0 (lambda_f - 1)^2; P_i = dW / dl_i.
     ``pfib(lambda_f)`` replaces psi' (e.g. the steady active fibre stress).
     """
     a1, a2, k, P0 = mp.alpha_m1_kPa, mp.alpha_m2, mp.k_mv_kPa, fib.P0_kPa
@@ -67,32 +69,37 @@ def uniaxial_closed_form(lam, mp=PS.matrix, fib=FAST, pfib=None):
         I1 = (l ** 2).sum()
         dI1t = J ** (-2 / 3) * (2 * l - 2 / 3 * I1 / l)
         e = a1 * a2 * np.exp(a2 * (J ** (-2 / 3) * I1 - 3))
-        lf = J ** (-1 / 3) * lam
-        dlf = np.array([-lf / (3 * lt), -lf / (3 * lt), 2 / 3 * J ** (-1 / 3)])
+        if stretch == "full":
+            lf, dlf = lam, np.array([0.0, 0.0, 1.0])
+        else:
+            lf = J ** (-1 / 3) * lam
+            dlf = np.array([-lf / (3 * lt), -lf / (3 * lt), 2 / 3 * J ** (-1 / 3)])
         return e * dI1t + k * (J - 1 / J) * J / l + pfib(lf) * dlf
 
     lt = brentq(lambda t: stresses(t)[0], 0.5, 1.5, xtol=1e-15)
     return stresses(lt)[2], lt
 
 
-def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu"):
+def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu", stretch="full"):
     mesh = block_mesh(*size, *n)
     bc = DofMap(mesh.n_nodes)
     bc.fix(mesh.nodes_where(0, 0.0), 0)          # symmetry planes: lateral faces free
     bc.fix(mesh.nodes_where(1, 0.0), 1)
     bc.fix(mesh.nodes_where(2, 0.0), 2)
     grip = bc.rigid_section(mesh.nodes_where(2, size[2]), axis=2, fix_lateral=False)
-    prob = Problem(mesh, bc, matrix=spec_matrix(PS.matrix), fibre_params=[FAST], linear_solver=solver)
+    prob = Problem(mesh, bc, matrix=spec_matrix(PS.matrix), fibre_params=[FAST], linear_solver=solver,
+                   fibre_stretch=stretch)
     return mesh, prob, grip
 
 
-def test_uniaxial_passive_stretch_matches_closed_form():
-    mesh, prob, grip = uniaxial_problem()
+@pytest.mark.parametrize("stretch", ["full", "isochoric"])
+def test_uniaxial_passive_stretch_matches_closed_form(stretch):
+    mesh, prob, grip = uniaxial_problem(stretch=stretch)
     L, A = 40.0, 400.0
     for lam in (1.05, 1.1, 1.15):
         prob.set_displacement(grip, (lam - 1) * L)
         res = prob.step(dt=1.0, activation=0.0, rtol=1e-12)
-        P, lt = uniaxial_closed_form(lam)
+        P, lt = uniaxial_closed_form(lam, stretch=stretch)
         assert prob.reaction(grip) == pytest.approx(P * A, rel=1e-8)
         assert res.reactions[0] == pytest.approx(P * A, rel=1e-8)
         side = mesh.nodes_where(0, 20.0)
@@ -139,15 +146,17 @@ def test_theta_stays_near_one_and_force_control_reaction():
     assert abs(prob.time - 3.0) < 1e-12
 
 
-def test_active_isometric_steady_state_matches_closed_form():
+@pytest.mark.parametrize("stretch", ["full", "isochoric"])
+def test_active_isometric_steady_state_matches_closed_form(stretch):
     """Maximal activation at fixed length, lateral faces free: homogeneous steady state.
 
-    The active tension dilates the body (bulk modulus 2 k_mv = 2000 kPa, J ~ 1.02), so the
-    isochoric fibre stretch settles below 1; the reaction must match the closed form with
-    the steady Hill stress P_fib(lambda_f) = surrogate.hill.steady_unit(lambda_f, 0, 1).
+    With the isochoric fibre stretch the active tension dilates the body (bulk modulus
+    2 k_mv = 2000 kPa, J ~ 1.02) and lambda_f settles below 1; with the full stretch the
+    body stays undeformed (J = 1). The reaction must match the closed form with the steady
+    Hill stress P_fib(lambda_f) = surrogate.hill.steady_unit(lambda_f, 0, 1).
     """
     from surrogate.hill import steady_unit
-    mesh, prob, grip = uniaxial_problem(n=(1, 1, 2))
+    mesh, prob, grip = uniaxial_problem(n=(1, 1, 2), stretch=stretch)
     lm0 = prob.lm.copy()
     res = prob.step(dt=0.01, activation=1.0, commit=False)
     np.testing.assert_array_equal(prob.lm, lm0)                 # trial state not committed yet
@@ -157,10 +166,13 @@ def test_active_isometric_steady_state_matches_closed_form():
         res = prob.step(dt=0.5, activation=1.0)
     assert res.record.converged
     p = FAST.packed()
-    P, lt = uniaxial_closed_form(1.0, pfib=lambda lf: steady_unit(lf, 0.0, 1.0, p)[0])
+    P, lt = uniaxial_closed_form(1.0, pfib=lambda lf: steady_unit(lf, 0.0, 1.0, p)[0], stretch=stretch)
     assert prob.reaction(grip) == pytest.approx(P * 400.0, rel=1e-6)
     assert 0.95 * FAST.P0_kPa < P < FAST.P0_kPa
-    assert prob.gauss_J().mean() > 1.01
+    if stretch == "isochoric":
+        assert prob.gauss_J().mean() > 1.01
+    else:
+        assert np.abs(prob.gauss_J() - 1.0).max() < 1e-6
 
 
 def test_solver_errors_and_linear_solvers_agree():

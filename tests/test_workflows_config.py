@@ -28,6 +28,8 @@ BAD_CONFIGS = [
     ("negative duration", "[fibre]\nclamp_duration_s = -0.1\n", "'fibre.clamp_duration_s' = -0.1 must be > 0"),
     ("slack step outside (0, 1)", "[fibre]\nslack_dL = [0.1, 1.5]\n", "'fibre.slack_dL[1]'"),
     ("missing parameter file", "params_file = 'nope.toml'\n", "file not found"),
+    ("unknown fibre stretch", "[fe]\nfibre_stretch = 'deviatoric'\n", "'fe.fibre_stretch' = 'deviatoric' must be one of ['full', 'isochoric']"),
+    ("unknown grips", "[fe]\ngrips = 'glued'\n", "'fe.grips' = 'glued' must be 'clamped' or 'free'"),
     ("missing section image", "[bundle]\nsection_image = 'nope.png'\nsection_table = 'nope.csv'\n",
      "'bundle.section_image': file not found"),
     ("unknown mesh preset", "[fibre]\nmesh = 'ultra'\n", "'fibre.mesh' = 'ultra' is not a mesh preset"),

@@ -52,10 +52,10 @@ OPENBLAS_NUM_THREADS (default 1).
 
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
     ap.add_argument("--preset", choices=["quick", "paper"], default=None,
-                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, about 1.5 min on 2 "
-                         "cores (default); paper: source resolutions (cylinder and bundle preset "
-                         "'source', 12 loads, 100 ms clamps, 5 slack steps), many hours (estimated "
-                         "5-10 h on 2 cores, mostly the 24,500-element bundle)")
+                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, about 25 s on 2 "
+                         "cores with a warm numba cache (default); paper: source resolutions (cylinder "
+                         "and bundle preset 'source', 12 loads, 100 ms clamps, 5 slack steps), about "
+                         "11 min on 2 cores with MKL PARDISO (pip install .[pardiso]), 16 min without")
     ap.add_argument("--config", metavar="FILE", default=None,
                     help="TOML file overriding preset values (loads, durations, meshes, fibre diameter, "
                          "parameter file, section image/table/pixel size); unknown keys are errors "

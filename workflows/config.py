@@ -31,6 +31,12 @@ Config file (all keys optional; relative paths are relative to the file)::
     section_table = "fibres.csv"
     section_pixel_um = 0.5           # default: the table's '# pixel_size_um' comment
 
+    [fe]
+    fibre_stretch = "full"           # fibre stretch of the 3D law: "full" |F n0| (SPEC section 3)
+                                     # or "isochoric" sqrt(n0.C~n0) (for comparison)
+    grips = "clamped"                # end sections: "clamped" (the source: rigid, laterally
+                                     # fixed) or "free" (lateral motion free: homogeneous body)
+
     [analysis]
     surrogate_dt_s = 1e-4            # time step of the lumped surrogate's protocols
     clamp_window = {t_skip_s = 0.002}   # homogenize.LoadClampWindow fields
@@ -72,6 +78,7 @@ PRESETS: dict[str, dict] = {
         "bundle": {"mesh": {"mesh_pixel_um": 10.0, "n_axial": 2}, "loads": _QUICK_LOADS,
                    "clamp_duration_s": 0.05, "clamp_dt_max_s": 2e-3, "section_image": None,
                    "section_table": None, "section_pixel_um": None},
+        "fe": {"fibre_stretch": "full", "grips": "clamped"},
         "analysis": {"surrogate_dt_s": 1e-4, "clamp_window": {}, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True},
     },
@@ -84,12 +91,13 @@ PRESETS: dict[str, dict] = {
         "bundle": {"mesh": "source", "loads": _PAPER_LOADS, "clamp_duration_s": 0.1,
                    "clamp_dt_max_s": 1e-3, "section_image": None, "section_table": None,
                    "section_pixel_um": None},
+        "fe": {"fibre_stretch": "full", "grips": "clamped"},
         "analysis": {"surrogate_dt_s": 5e-5, "clamp_window": {}, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True},
     },
 }
 
-_SECTIONS = {"fibre", "bundle", "analysis", "output"}
+_SECTIONS = {"fibre", "bundle", "fe", "analysis", "output"}
 _TOP = {"preset", "params_file"} | _SECTIONS
 
 
@@ -193,6 +201,8 @@ class RunConfig:
     section_image: Path | None
     section_table: Path | None
     section_pixel_um: float | None
+    fibre_stretch: str
+    grips: str
     surrogate_dt_s: float
     clamp_window: dict
     slack_threshold: float
@@ -261,7 +271,7 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
     if not isinstance(name, str) or name not in PRESETS:
         raise ConfigError(f"config: 'preset' = {name!r} is not a preset; known: {sorted(PRESETS)}")
     raw = _merge(PRESETS[name], {k: v for k, v in doc.items() if k != "preset"})
-    f, b, a, o = raw["fibre"], raw["bundle"], raw["analysis"], raw["output"]
+    f, b, a, o, fe = raw["fibre"], raw["bundle"], raw["analysis"], raw["output"], raw["fe"]
 
     pf = params_file if params_file is not None else raw["params_file"]
     if pf is None:
@@ -311,6 +321,13 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
     if px is not None and img is None:
         raise ConfigError("config: 'bundle.section_pixel_um' needs 'bundle.section_image'")
 
+    from fullfem.material import FIBRE_STRETCH
+    if fe["fibre_stretch"] not in FIBRE_STRETCH:
+        raise ConfigError(f"config: 'fe.fibre_stretch' = {fe['fibre_stretch']!r} must be one of "
+                          f"{sorted(FIBRE_STRETCH)}")
+    if fe["grips"] not in ("clamped", "free"):
+        raise ConfigError(f"config: 'fe.grips' = {fe['grips']!r} must be 'clamped' or 'free'")
+
     win = a["clamp_window"]
     wfields = {fl.name: fl for fl in dataclasses.fields(LoadClampWindow)}
     _check_keys("analysis.clamp_window", win, wfields)
@@ -336,6 +353,7 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
         bundle_clamp_duration_s=_num("bundle.clamp_duration_s", b["clamp_duration_s"]),
         bundle_clamp_dt_max_s=_num("bundle.clamp_dt_max_s", b["clamp_dt_max_s"]),
         section_image=img, section_table=tab, section_pixel_um=px,
+        fibre_stretch=fe["fibre_stretch"], grips=fe["grips"],
         surrogate_dt_s=_num("analysis.surrogate_dt_s", a["surrogate_dt_s"]), clamp_window=win,
         slack_threshold=thr, vtu=o["vtu"], figures=o["figures"], config_file=cfile, raw=raw)
     for what, dur, dtm in (("fibre", cfg.fibre_clamp_duration_s, cfg.fibre_clamp_dt_max_s),

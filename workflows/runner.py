@@ -90,10 +90,11 @@ def build_specimen(spec: dict, paths: dict):
     from fullfem.material import spec_matrix
     ps = _parameter_set(spec["params"])
     matrix = spec_matrix(ps.matrix)
+    fe = {"fibre_stretch": spec.get("fibre_stretch", "full"), "grips": spec.get("grips", "clamped")}
     if spec["type"] == "fibre":
         from fullfem.protocols import fibre_specimen
         return fibre_specimen(ps[spec["fibre_type"]], spec["diameter_um"], "coarse", matrix=matrix,
-                              **spec["mesh"])
+                              **fe, **spec["mesh"])
     if spec["type"] == "bundle":
         from fullfem.bundle import bundle_specimen
         from fullfem.section import load_section, load_synthetic_section
@@ -102,7 +103,7 @@ def build_specimen(spec: dict, paths: dict):
                                spec["section"].get("pixel_um"), ps)
         else:
             sec = load_synthetic_section(ps)
-        return bundle_specimen(sec, preset="coarse", matrix=matrix, **spec["mesh"])
+        return bundle_specimen(sec, preset="coarse", matrix=matrix, **fe, **spec["mesh"])
     raise ValueError(f"unknown specimen type {spec['type']!r}")
 
 

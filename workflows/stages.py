@@ -7,8 +7,8 @@ parallel with the FE mesh's area fractions, solved directly), ``multi_hill`` (th
 lumped multi-Hill surrogate in the time domain, same protocol and velocity window
 as the FE), ``multi_hill_matrix`` (the same with the matrix's uniaxial stress in
 parallel: the exact 1D counterpart of a homogeneously deforming 3D body, i.e. lateral-free
-grips and the full fibre stretch; the source configuration's clamps and isochoric stretch
-differ from it), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
+grips (``fe.grips = "free"``) and the full fibre stretch (the default); the source
+configuration's clamped ends differ from it by a genuine 3D effect), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
 and area-weighted other parameters, time domain).
 
 Velocity window (SPEC 7: "constant velocity" is an approximation): every load
@@ -65,7 +65,8 @@ def fibre_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[dict]:
     out = []
     for t in cfg.fibre_types:
         spec = {"type": "fibre", "fibre_type": t, "params": params_doc(ps, [t]), "code": code_digest(),
-                "diameter_um": cfg.diameter_um, "mesh": dict(cfg.fibre_mesh)}
+                "diameter_um": cfg.diameter_um, "mesh": dict(cfg.fibre_mesh),
+                "fibre_stretch": cfg.fibre_stretch, "grips": cfg.grips}
         mid = cfg.fibre_loads[len(cfg.fibre_loads) // 2]
         for p in cfg.fibre_loads:
             c = {"level": f"fibre_{t}", "label": _label_load(p), "kind": "load_clamp", "specimen": spec,
@@ -88,7 +89,7 @@ def bundle_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[dict]:
     sec = {"image_sha256": files["section_image"]["sha256"], "table_sha256": files["section_table"]["sha256"],
            "pixel_um": cfg.section_pixel_um}
     spec = {"type": "bundle", "params": params_doc(ps), "section": sec, "mesh": dict(cfg.bundle_mesh),
-            "code": code_digest()}
+            "code": code_digest(), "fibre_stretch": cfg.fibre_stretch, "grips": cfg.grips}
     paths = ({"section_image": str(cfg.section_image), "section_table": str(cfg.section_table)}
              if cfg.section_image is not None else {})
     out = []

@@ -217,6 +217,43 @@ SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
         _v("abs_error", "value_b - value_a", "unit of quantity"),
         _v("rel_error", "(value_b - value_a) / |value_a|", "1"),
     )),
+    TableSchema("calibration", "Calibration of the exported surrogate (multi-Hill + matrix) to the "
+                "FE load-clamp traces, one row per level, candidate parameter set and factor "
+                "(homogenize.calibrate.select_calibration)", (
+        _LEVEL,
+        _k("candidate", "calibration parameter set: vmax (one rmax factor per unit) or vmax+kc "
+           "(rmax and k_c factors per unit)"),
+        _k("parameter", "factor, e.g. vmax_scale[fast] (on rmax, so on Vmax) or kc_scale[slow]"),
+        _v("value", "fitted factor", "1", required=True),
+        _v("stderr", "standard error of the factor (lmfit covariance)", "1", **_UNC),
+        _v("n_params", "free factors of the candidate", "1"),
+        _v("rms_rel", "rms of the relative shortening residuals over all loads", "1", **_UNC),
+        _v("max_abs_train_error", "largest |V_surrogate / V_fe - 1| over the loads, FE windows", "1",
+           **_UNC),
+        _v("max_abs_cv_error", "largest |V_heldout / V_fe - 1|, each load predicted by a calibration "
+           "made without it", "1", **_UNC),
+        _v("bic", "Bayesian information criterion of the fit (lmfit)", "1", **_UNC),
+        _v("chosen", "1 for the candidate the exported surrogate uses, else 0", "1"),
+    )),
+    TableSchema("bundle_window_study", "Hill fits of the bundle's load clamps per velocity window "
+                "(homogenize.window_study.window_study): fixed windows and the window after the "
+                "load-redistribution transient", (
+        _LEVEL, _MODEL,
+        _k("window", "window label: '20-50 ms' ... or after_transient"),
+        _v("window_start_s", "window start after the release", "s"),
+        _v("window_end_s", "window end after the release", "s"),
+        _v("P0_kPa", "fitted isometric stress", "kPa"),
+        _v("Vmax_L0_per_s", "fitted maximum shortening velocity", "L0/s"),
+        _v("Vmax_L0_per_s_se", "standard error of Vmax", "L0/s", **_UNC),
+        _v("kc", "fitted Hill curvature", "1"),
+        _v("kc_se", "standard error of kc", "1", **_UNC),
+        _v("Vopt_L0_per_s", "velocity of maximum power of the fit", "L0/s"),
+        _v("Pmax_norm", "maximum (P/P0) V of the fit", "L0/s"),
+        _v("n_points", "fitted points (loads reaching the window's end, plus the isometric point)", "1"),
+        _v("transient_end_max_s", "latest end of the load-redistribution transient over the loads "
+           "(NaN: not over within a trace)", "s"),
+        _l("note", "why a fit is missing"),
+    )),
     TableSchema("slack", "Slack-test recoveries (homogenize.extract.SlackRecovery)", (
         _LEVEL, _MODEL,
         _k("dL_fraction", "nominal rapid shortening step dL / L0", "1"),

@@ -110,16 +110,21 @@ class BundleModel:
     source: str = ""
 
 
-_BUNDLE_KEYS = {"params_file", "units", "area_fractions", "equivalent", "L0_um", "area_um2"}
+_BUNDLE_KEYS = {"params_file", "units", "area_fractions", "equivalent", "L0_um", "area_um2",
+                "matrix_in_parallel"}
 
 
 def write_bundle_file(path, params_file, fractions: Mapping[str, float], equivalent: str | None = None,
                       L0_um: float = 500.0, area_um2: float | None = None,
-                      info: Mapping[str, float] | None = None, header: str = "") -> Path:
+                      info: Mapping[str, float] | None = None, header: str = "",
+                      matrix_in_parallel: bool = False) -> Path:
     """Write the bundle composition (``[bundle]``) and optional provenance (``[info]``).
 
     ``params_file`` is stored as given (a relative path is relative to the bundle
-    file). The file is loaded back with :func:`load_bundle_model` before returning.
+    file). With ``matrix_in_parallel`` the loaded multi-Hill model carries the parameter
+    file's ``[matrix]`` in parallel (:meth:`HillBundle.with_matrix`; the calibrated
+    surrogate of the workflows). The file is loaded back with :func:`load_bundle_model`
+    before returning.
     """
     b = {"params_file": str(params_file), "units": list(fractions),
          "area_fractions": [float(x) for x in fractions.values()], "L0_um": float(L0_um)}
@@ -127,6 +132,8 @@ def write_bundle_file(path, params_file, fractions: Mapping[str, float], equival
         b["equivalent"] = equivalent
     if area_um2 is not None:
         b["area_um2"] = float(area_um2)
+    if matrix_in_parallel:
+        b["matrix_in_parallel"] = True
     lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
     lines += ["# Lumped multi-Hill bundle: units (fibre types of params_file) in parallel with",
               "# these area fractions; 'equivalent' is the single-Hill equivalent's type.",
@@ -165,7 +172,11 @@ def load_bundle_model(path) -> BundleModel:
     ps = load_parameter_set(pfile)
     L0 = float(b.get("L0_um", 500.0))
     area = b.get("area_um2")
-    multi = HillBundle([ps[u] for u in units], fr, names=units, L0_um=L0, area_um2=area)
+    mip = b.get("matrix_in_parallel", False)
+    if not isinstance(mip, bool):
+        raise ParameterError(f"{path} [bundle]: 'matrix_in_parallel' must be true or false, got {mip!r}")
+    multi = HillBundle([ps[u] for u in units], fr, names=units, L0_um=L0, area_um2=area,
+                       matrix=ps.matrix if mip else None)
     single = None
     if "equivalent" in b:
         eq = ps[b["equivalent"]]

@@ -41,6 +41,13 @@ def make_tables(d: Path) -> Path:
                           for x in dls], d)
     write_table("slack_fit", [slack_fit_row("fibre_fast", "fe",
                                             slack_line_fit(dls, [(x - 0.075) / 1.63 for x in dls]))], d)
+    write_table("calibration", [{"level": "bundle", "candidate": "vmax", "parameter": f"vmax_scale[{u}]",
+                                 "value": v, "stderr": 1e-4, "n_params": 2, "chosen": 1}
+                                for u, v in (("fast", 0.98), ("slow", 1.03))], d)
+    write_table("bundle_window_study", [{"level": "bundle", "model": "fe", "window": w, "window_start_s": a,
+                                         "window_end_s": b, "Vmax_L0_per_s": v, "kc": k, "n_points": 7}
+                                        for w, a, b, v, k in (("20-50 ms", 0.02, 0.05, 0.53, 8.3),
+                                                              ("50-100 ms", 0.05, 0.1, 0.53, 8.7))], d)
     return d
 
 

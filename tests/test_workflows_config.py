@@ -30,6 +30,9 @@ BAD_CONFIGS = [
     ("missing parameter file", "params_file = 'nope.toml'\n", "file not found"),
     ("unknown fibre stretch", "[fe]\nfibre_stretch = 'deviatoric'\n", "'fe.fibre_stretch' = 'deviatoric' must be one of ['full', 'isochoric']"),
     ("unknown grips", "[fe]\ngrips = 'glued'\n", "'fe.grips' = 'glued' must be 'clamped' or 'free'"),
+    ("window beyond the study's clamps", "[window_study]\nwindows = [[0.2, 0.4]]\n",
+     "'window_study.windows[0]' = [0.2, 0.4] must satisfy 0 <= start < end <= window_study.duration_s = 0.3"),
+    ("window not a pair", "[window_study]\nwindows = [0.02]\n", "'window_study.windows[0]' = 0.02 must be [start_s, end_s]"),
     ("missing section image", "[bundle]\nsection_image = 'nope.png'\nsection_table = 'nope.csv'\n",
      "'bundle.section_image': file not found"),
     ("unknown mesh preset", "[fibre]\nmesh = 'ultra'\n", "'fibre.mesh' = 'ultra' is not a mesh preset"),
@@ -103,6 +106,10 @@ def test_presets_validate_and_paper_uses_source_resolutions(tmp_path):
     assert 5 <= len(q.fibre_loads) <= 6 and q.fibre_mesh_name == "coarse"
     p = load_config("paper")
     assert p.fibre_mesh_name == "source" and p.bundle_mesh_name == "source" and len(p.bundle_loads) >= 10
+    assert q.window_study and not p.window_study and q.window_duration_s == 0.3
+    pw = load_config("paper_window")
+    assert pw.window_study and pw.bundle_mesh_name == "source" and pw.window_loads == p.bundle_loads
+    assert q.fibre_stretch == p.fibre_stretch == "full" and q.grips == "clamped"
     c = load_config(None, write_config(tmp_path, TINY))
     assert c.preset == "quick" and c.fibre_loads == (0.2, 0.5, 0.8) and c.fibre_clamp_duration_s == 0.02
     assert c.slack_hold_s == {"fast": 0.07, "slow": 0.15}

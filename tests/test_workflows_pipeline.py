@@ -8,7 +8,7 @@ import pytest
 
 from workflows_tiny import run_module, write_config
 
-TABLES = ["hill_params", "fv_points", "crossval", "slack", "slack_fit"]
+TABLES = ["hill_params", "fv_points", "crossval", "slack", "slack_fit", "calibration", "bundle_window_study"]
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +30,8 @@ def test_pipeline_writes_every_output(serial_run):
     fv = read_table("fv_points", out)
     levels = {"fibre_fast", "fibre_slow", "bundle"}
     assert set(fv.level) == levels
-    assert set(fv.model) == {"fe", "hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"}
+    assert set(fv.model) == {"fe", "hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq",
+                             "surrogate", "surrogate_cv"}
     fe = fv[fv.model == "fe"]
     assert len(fe) == 9 and (fe.velocity_L0_per_s > 0).all()
     # faster shortening at lower load, fast fibres faster than slow ones
@@ -42,8 +43,21 @@ def test_pipeline_writes_every_output(serial_run):
     bfe = hp[(hp.level == "bundle") & (hp.model == "fe")].iloc[0]
     assert 100 < bfe.P0_kPa < 150 and bfe.P0_kPa_se > 0 and bfe.kc > 0 and bfe.Vmax_L0_per_s > 0
     cv = read_table("crossval", out)
-    assert set(cv.model_a) == {"fe"} and set(cv.model_b) == {"hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"}
-    assert len(cv) == 3 * 4 * 3
+    assert set(cv.model_a) == {"fe"} and set(cv.model_b) == {"hill_input", "multi_hill", "multi_hill_matrix",
+                                                             "single_hill_eq", "surrogate", "surrogate_cv"}
+    vel = cv[cv.quantity == "velocity_L0_per_s"]
+    assert len(vel) == 3 * 6 * 3
+    # the exported surrogate calibrated to the FE, and its held-out (leave-one-load-out) check
+    for lev in levels:
+        assert vel[(vel.level == lev) & (vel.model_b == "surrogate")].rel_error.abs().max() < 0.01, lev
+        assert vel[(vel.level == lev) & (vel.model_b == "surrogate_cv")].rel_error.abs().max() < 0.015, lev
+    us = cv[cv.quantity.str.startswith("stress_kPa[")]
+    assert set(us.quantity) == {"stress_kPa[fast]", "stress_kPa[slow]"} and len(us) == 2 * 3
+    assert (us.value_a > 0).all() and (us.abs_error.abs() < 0.02 * 137).all()   # within 2 % of P0
+    assert set(hp.model) == {"fe", "multi_hill", "surrogate"}
+    cal = read_table("calibration", out)
+    assert set(cal.level) == levels and set(cal.candidate) == {"vmax", "vmax+kc"}
+    assert cal.groupby("level").chosen.max().eq(1).all() and (cal.stderr > 0).all()
     assert set(cv[cv.model_b == "multi_hill_matrix"].level) == levels
     fib = cv[(cv.level == "fibre_fast") & (cv.model_b == "multi_hill")]
     assert fib.rel_error.abs().max() < 0.15          # the FE fibre follows its own Hill law
@@ -57,7 +71,17 @@ def test_pipeline_writes_every_output(serial_run):
     vtu = sorted(p.name for p in (out / "vtu").iterdir())
     assert len(vtu) == 3 and all("p0.5" in n for n in vtu)
     assert all(list((out / "vtu" / n).glob("*.vtu")) and list((out / "vtu" / n).glob("*.pvd")) for n in vtu)
-    assert len(list((out / "cases").glob("*.json"))) == 3 + 3 + 2 + 3 + 2
+    assert len(list((out / "cases").glob("*.json"))) == 3 + 3 + 2 + 3 + 2 + 3
+    # the window study: its own 0.06 s bundle clamps, FE and 1D models, fixed windows + after_transient
+    ws = read_table("bundle_window_study", out)
+    assert set(ws.model) == {"fe", "multi_hill_matrix", "surrogate"}
+    assert set(ws.window) == {"10-30 ms", "30-60 ms", "after_transient"}
+    fixed = ws[ws.window != "after_transient"]
+    assert (fixed.n_points == 4).all() and (fixed.kc > 0).all() and (fixed.Vmax_L0_per_s_se > 0).all()
+    fe_ws = fixed[fixed.model == "fe"].set_index("window")
+    su_ws = fixed[fixed.model == "surrogate"].set_index("window")
+    assert (abs(su_ws.Vmax_L0_per_s / fe_ws.Vmax_L0_per_s - 1) < 0.02).all()
+    assert (out / "figures" / "window_study.png").stat().st_size > 1000
     assert "FE fits P0 kPa/Vmax L0/s/k_c" in r.stdout and str(out) in r.stdout
     assert r.stdout.strip().count("\n") == 0          # one summary line
 
@@ -68,10 +92,24 @@ def test_surrogate_files_load(serial_run):
     from homogenize import read_table
     _, out, _ = serial_run
     ps = load_parameter_set(out / "surrogate_params.toml")
-    assert {"fast", "slow", "bundle_equivalent"} <= set(ps.fibres)
+    assert {"fast", "slow", "fast_fibre", "slow_fibre", "bundle_equivalent"} <= set(ps.fibres)
     m = load_bundle_model(out / "surrogate_bundle.toml")
     assert m.multi_hill.names == ("fast", "slow")
     assert 0.4 < m.area_fractions["slow"] < 0.65
+    # loading the files gives the calibrated surrogate: matrix in parallel, the fitted factors,
+    # and the velocities of fv_points' 'surrogate' rows
+    from homogenize import load_clamp_velocity
+    assert m.multi_hill.matrix == ps.matrix
+    base = load_parameter_set()
+    cal = read_table("calibration", out)
+    chosen = cal[(cal.level == "bundle") & (cal.chosen == 1)].set_index("parameter").value
+    assert math.isclose(m.multi_hill.units[0].rmax_per_s / base["fast"].rmax_per_s,
+                        chosen["vmax_scale[fast]"], rel_tol=1e-12)
+    fv = read_table("fv_points", out)
+    row = fv[(fv.level == "bundle") & (fv.model == "surrogate")].iloc[1]
+    d = m.multi_hill.load_clamp(row.load_fraction, duration_s=0.02, dt_s=1e-4)
+    w = {"t_start_s": row.window_start_s, "t_end_s": row.window_end_s, "shortening_budget_L0": None}
+    assert math.isclose(load_clamp_velocity(d, w).V_L0_per_s, row.velocity_L0_per_s, rel_tol=1e-9)
     hp = read_table("hill_params", out)
     bfe = hp[(hp.level == "bundle") & (hp.model == "fe")].iloc[0]
     eq = m.single_hill
@@ -89,9 +127,9 @@ def test_manifest(serial_run):
     assert m["versions"]["numpy"] and m["versions"]["dask"]
     assert isinstance(m["versions"]["pardiso_usable"], bool)
     assert {"fe_sweep", "homogenise_surrogate_crossval", "pipeline_total"} <= set(m["stages_wall_s"])
-    assert m["fe_cases"]["computed"] == 13 and m["fe_cases"]["failed"] == {}
+    assert m["fe_cases"]["computed"] == 16 and m["fe_cases"]["failed"] == {}
     peaks = m["fe_cases"]["case_peak_rss_MiB"]
-    assert len(peaks) == 13 and all(20 < x < 4000 for x in peaks.values())
+    assert len(peaks) == 16 and all(20 < x < 4000 for x in peaks.values())
     assert m["fe_cases"]["peak_rss_MiB_largest_case"] == max(peaks.values())
     assert m["config"]["fibre_loads"] == [0.2, 0.5, 0.8]
 
@@ -110,7 +148,7 @@ def test_rerun_skips_finished_cases_and_reproduces_tables(serial_run, tmp_path, 
     ref = tmp_path / "ref"
     shutil.copytree(out, ref, ignore=shutil.ignore_patterns("cases", "vtu", "figures"))
     o = _stage(capsys, "pipeline", "--config", cfg, "--out", out, "--workers", "0", "--no-progress")
-    assert "0 run, 13 reused, 0 failed" in o
+    assert "0 run, 16 reused, 0 failed" in o
     res = compare_tables(out, ref, tables=TABLES, rtol=0, atol=0)
     assert res.ok, res.format_text()
 
@@ -127,7 +165,7 @@ def test_stages_run_alone_and_match_the_pipeline(serial_run, tmp_path, capsys):
     assert single_fiber.main(args) == 0
     assert "0 run, 10 reused" in capsys.readouterr().out
     assert cli.main(["bundle", *args]) == 0
-    assert "0 run, 3 reused" in capsys.readouterr().out
+    assert "0 run, 6 reused" in capsys.readouterr().out          # load clamps + window study
     _stage(capsys, "crossval", "--config", cfg, "--out", d, "--no-progress")
     res = compare_tables(d, out, tables=TABLES, rtol=0, atol=0)
     assert res.ok, res.format_text()
@@ -157,7 +195,7 @@ def test_dask_cluster_gives_the_serial_tables(serial_run, tmp_path):
     d = tmp_path / "dask"
     r = run_module("workflows.pipeline", "--config", cfg, "--out", d, "--workers", "2", "--no-progress")
     assert r.returncode == 0, r.stderr
-    assert "13 run, 0 reused, 0 failed" in r.stdout
+    assert "16 run, 0 reused, 0 failed" in r.stdout
     pids = {json.loads(p.read_text())["attrs"]["worker_pid"] for p in (d / "cases").glob("*.json")}
     assert len(pids) >= 1
     res = compare_tables(d, out, tables=TABLES, rtol=0, atol=0)

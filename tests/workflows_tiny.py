@@ -19,6 +19,13 @@ mesh = {mesh_pixel_um = 20.0, n_axial = 2}
 loads = [0.2, 0.5, 0.8]
 clamp_duration_s = 0.02
 
+[analysis]
+clamp_window = {t_start_s = 0.005, t_end_s = 0.02}
+
+[window_study]
+duration_s = 0.06
+windows = [[0.01, 0.03], [0.03, 0.06]]
+
 [output]
 vtu = true
 """

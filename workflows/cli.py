@@ -51,11 +51,13 @@ OPENBLAS_NUM_THREADS (default 1).
 
 
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
-    ap.add_argument("--preset", choices=["quick", "paper"], default=None,
+    ap.add_argument("--preset", choices=["quick", "paper", "paper_window"], default=None,
                     help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, about 25 s on 2 "
                          "cores with a warm numba cache (default); paper: source resolutions (cylinder "
                          "and bundle preset 'source', 12 loads, 100 ms clamps, 5 slack steps), about "
-                         "11 min on 2 cores with MKL PARDISO (pip install .[pardiso]), 16 min without")
+                         "11 min on 2 cores with MKL PARDISO (pip install .[pardiso]), 16 min without; "
+                         "paper_window: paper plus the window study's 0.3 s source-resolution bundle "
+                         "clamps (bundle_window_study.csv; quick runs it on its coarse bundle)")
     ap.add_argument("--config", metavar="FILE", default=None,
                     help="TOML file overriding preset values (loads, durations, meshes, fibre diameter, "
                          "parameter file, section image/table/pixel size); unknown keys are errors "
@@ -211,13 +213,14 @@ def run_stage(stage: str, argv=None, prog: str | None = None) -> int:
     store = CaseStore(out)
     fibre_cases = st.fibre_cases(cfg, ps, out)
     bundle_cases = st.bundle_cases(cfg, ps, out)
+    window_cases = st.window_cases(cfg, ps) if stage in ("pipeline", "bundle", "crossval") else []
     if stage == "crossval" and not no_fe and not any(store.done(c) for c in fibre_cases + bundle_cases):
         print(f"error: no finished FE cases for this configuration in {out}/cases; run "
               f"'python -m workflows.single_fiber' and 'python -m workflows.bundle' with the same "
               f"options first, or pass --no-fe", file=sys.stderr)
         return 2
-    want = {"pipeline": [] if no_fe else bundle_cases + fibre_cases, "single_fiber": fibre_cases,
-            "bundle": bundle_cases, "crossval": []}[stage]
+    want = {"pipeline": [] if no_fe else bundle_cases + fibre_cases + window_cases, "single_fiber": fibre_cases,
+            "bundle": bundle_cases + window_cases, "crossval": []}[stage]
     client = None
     if want and args.scheduler:
         from .runner import make_client
@@ -242,6 +245,9 @@ def run_stage(stage: str, argv=None, prog: str | None = None) -> int:
             if client is not None:
                 client.close()
         walls["fe_sweep" if stage == "pipeline" else stage] = sweep.wall_s
+        if window_cases:            # the window study's share of the FE work (sum of its case times)
+            from .runner import case_name
+            walls["window_study_fe_cases_s"] = sum(sweep.case_wall_s.get(case_name(c), 0.0) for c in window_cases)
         extra["fe_cases"] = sweep.to_dict()
         log.info("FE cases: %d run, %d reused, %d failed in %.0f s", len(sweep.computed), len(sweep.skipped),
                  len(sweep.failed), sweep.wall_s)
@@ -254,7 +260,9 @@ def run_stage(stage: str, argv=None, prog: str | None = None) -> int:
             missing = sorted({c["level"] for c in fibre_cases + bundle_cases} - set(info))
             if missing:
                 log.warning("no FE results for level(s) %s: the surrogate is their reference", missing)
-        summary = analyse(cfg, ps, bm, sec, out, fv, sl, tr, info, progress=not args.no_progress)
+        wtr = None if no_fe else st.window_traces(window_cases, store)
+        summary = analyse(cfg, ps, bm, sec, out, fv, sl, tr, info, progress=not args.no_progress,
+                          window_fe=wtr)
         walls["homogenise_surrogate_crossval"] = time.perf_counter() - t0
         extra["summary"] = summary
     elif sweep is not None:

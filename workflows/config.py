@@ -37,9 +37,18 @@ Config file (all keys optional; relative paths are relative to the file)::
     grips = "clamped"                # end sections: "clamped" (the source: rigid, laterally
                                      # fixed) or "free" (lateral motion free: homogeneous body)
 
+    [window_study]                   # bundle_window_study.csv: Hill fits per velocity window
+    enabled = true                   # quick: true; paper: false (preset paper_window: true)
+    duration_s = 0.3                 # its own bundle load clamps, long enough for the slow
+    dt_max_s = 0.002                 # fibres to unload (SPEC 7)
+    loads = [0.1, 0.25, 0.4]         # default: the bundle loads
+    windows = [[0.02, 0.05], [0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]   # s after the release
+
     [analysis]
     surrogate_dt_s = 1e-4            # time step of the lumped surrogate's protocols
-    clamp_window = {t_skip_s = 0.002}   # homogenize.LoadClampWindow fields
+    clamp_window = {t_start_s = 0.02, t_end_s = 0.05}   # homogenize.LoadClampWindow fields
+                                     # (presets: 20-50 ms, no shortening budget; a table
+                                     # given here replaces the preset's window)
     slack_threshold = 0.01           # recovery threshold, fraction of P0
 
     [output]
@@ -66,6 +75,10 @@ class ConfigError(ValueError):
 
 
 _QUICK_LOADS = [0.1, 0.25, 0.4, 0.55, 0.7, 0.85]
+_WINDOWS = [[0.02, 0.05], [0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]
+# velocity window of the headline tables: 20-50 ms after the release for every level and load
+# (the window study's first window; README "velocity window")
+_HEADLINE_WINDOW = {"t_start_s": 0.02, "t_end_s": 0.05, "shortening_budget_L0": None}
 _PAPER_LOADS = [0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95]
 
 PRESETS: dict[str, dict] = {
@@ -79,7 +92,9 @@ PRESETS: dict[str, dict] = {
                    "clamp_duration_s": 0.05, "clamp_dt_max_s": 2e-3, "section_image": None,
                    "section_table": None, "section_pixel_um": None},
         "fe": {"fibre_stretch": "full", "grips": "clamped"},
-        "analysis": {"surrogate_dt_s": 1e-4, "clamp_window": {}, "slack_threshold": 0.01},
+        "window_study": {"enabled": True, "duration_s": 0.3, "dt_max_s": 2e-3, "loads": None,
+                         "windows": _WINDOWS},
+        "analysis": {"surrogate_dt_s": 1e-4, "clamp_window": _HEADLINE_WINDOW, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True},
     },
     "paper": {
@@ -92,12 +107,18 @@ PRESETS: dict[str, dict] = {
                    "clamp_dt_max_s": 1e-3, "section_image": None, "section_table": None,
                    "section_pixel_um": None},
         "fe": {"fibre_stretch": "full", "grips": "clamped"},
-        "analysis": {"surrogate_dt_s": 5e-5, "clamp_window": {}, "slack_threshold": 0.01},
+        "window_study": {"enabled": False, "duration_s": 0.3, "dt_max_s": 1e-3, "loads": None,
+                         "windows": _WINDOWS},
+        "analysis": {"surrogate_dt_s": 5e-5, "clamp_window": _HEADLINE_WINDOW, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True},
     },
 }
+# the paper preset with the window study (its 0.3 s source-resolution bundle clamps cost more
+# than the rest of the paper preset; kept apart so both times stay measurable)
+PRESETS["paper_window"] = copy.deepcopy(PRESETS["paper"])
+PRESETS["paper_window"]["window_study"]["enabled"] = True
 
-_SECTIONS = {"fibre", "bundle", "fe", "analysis", "output"}
+_SECTIONS = {"fibre", "bundle", "fe", "window_study", "analysis", "output"}
 _TOP = {"preset", "params_file"} | _SECTIONS
 
 
@@ -203,6 +224,11 @@ class RunConfig:
     section_pixel_um: float | None
     fibre_stretch: str
     grips: str
+    window_study: bool
+    window_duration_s: float
+    window_dt_max_s: float
+    window_loads: tuple
+    windows: tuple
     surrogate_dt_s: float
     clamp_window: dict
     slack_threshold: float
@@ -271,7 +297,8 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
     if not isinstance(name, str) or name not in PRESETS:
         raise ConfigError(f"config: 'preset' = {name!r} is not a preset; known: {sorted(PRESETS)}")
     raw = _merge(PRESETS[name], {k: v for k, v in doc.items() if k != "preset"})
-    f, b, a, o, fe = raw["fibre"], raw["bundle"], raw["analysis"], raw["output"], raw["fe"]
+    f, b, a, o, fe, ws = (raw["fibre"], raw["bundle"], raw["analysis"], raw["output"], raw["fe"],
+                          raw["window_study"])
 
     pf = params_file if params_file is not None else raw["params_file"]
     if pf is None:
@@ -328,6 +355,24 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
     if fe["grips"] not in ("clamped", "free"):
         raise ConfigError(f"config: 'fe.grips' = {fe['grips']!r} must be 'clamped' or 'free'")
 
+    if not isinstance(ws["enabled"], bool):
+        raise ConfigError(f"config: 'window_study.enabled' = {ws['enabled']!r} must be true or false")
+    w_dur = _num("window_study.duration_s", ws["duration_s"])
+    w_dtm = _num("window_study.dt_max_s", ws["dt_max_s"])
+    w_loads = tuple(_fractions("window_study.loads", ws["loads"], 3)) if ws["loads"] is not None else None
+    if not isinstance(ws["windows"], list) or not ws["windows"]:
+        raise ConfigError(f"config: 'window_study.windows' = {ws['windows']!r} must be a non-empty list of [start, end]")
+    windows = []
+    for i, w in enumerate(ws["windows"]):
+        if not (isinstance(w, list) and len(w) == 2):
+            raise ConfigError(f"config: 'window_study.windows[{i}]' = {w!r} must be [start_s, end_s]")
+        w0 = _num(f"window_study.windows[{i}][0]", w[0], positive=False)
+        w1 = _num(f"window_study.windows[{i}][1]", w[1])
+        if not 0 <= w0 < w1 <= w_dur + 1e-12:
+            raise ConfigError(f"config: 'window_study.windows[{i}]' = {w!r} must satisfy 0 <= start < end <= "
+                              f"window_study.duration_s = {w_dur!r}")
+        windows.append((w0, w1))
+
     win = a["clamp_window"]
     wfields = {fl.name: fl for fl in dataclasses.fields(LoadClampWindow)}
     _check_keys("analysis.clamp_window", win, wfields)
@@ -353,7 +398,10 @@ def load_config(preset: str | None = None, config_file=None, params_file=None) -
         bundle_clamp_duration_s=_num("bundle.clamp_duration_s", b["clamp_duration_s"]),
         bundle_clamp_dt_max_s=_num("bundle.clamp_dt_max_s", b["clamp_dt_max_s"]),
         section_image=img, section_table=tab, section_pixel_um=px,
-        fibre_stretch=fe["fibre_stretch"], grips=fe["grips"],
+        fibre_stretch=fe["fibre_stretch"], grips=fe["grips"], window_study=ws["enabled"],
+        window_duration_s=w_dur, window_dt_max_s=w_dtm,
+        window_loads=w_loads if w_loads is not None else tuple(_fractions("bundle.loads", b["loads"], 3)),
+        windows=tuple(windows),
         surrogate_dt_s=_num("analysis.surrogate_dt_s", a["surrogate_dt_s"]), clamp_window=win,
         slack_threshold=thr, vtu=o["vtu"], figures=o["figures"], config_file=cfile, raw=raw)
     for what, dur, dtm in (("fibre", cfg.fibre_clamp_duration_s, cfg.fibre_clamp_dt_max_s),

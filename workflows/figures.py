@@ -146,13 +146,36 @@ def slack(path, sl, slack_fit_rows):
     return _save(fig, path)
 
 
-def all_figures(fig_dir: Path, fv, fits, traces, sl, slack_fit_rows, models, ref, P_iso) -> list[Path]:
+def window_study(path, ws):
+    """Fitted k_c and Vmax of the bundle against the velocity window, per model."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fixed = ws[ws.window != "after_transient"]
+    for i, (model, g) in enumerate(fixed.groupby("model", sort=False)):
+        mid = 1e3 * 0.5 * (g.window_start_s + g.window_end_s)
+        half = 1e3 * 0.5 * (g.window_end_s - g.window_start_s)
+        for ax, col in zip(axes, ("kc", "Vmax_L0_per_s")):
+            ax.errorbar(mid + 2 * (i - 1), g[col], xerr=half, yerr=g[f"{col}_se"], fmt="o-", ms=4, capsize=2,
+                        color=f"C{i}", label=model)
+    for ax, lab in zip(axes, ("fitted k_c", "fitted Vmax (L0/s)")):
+        ax.set_xlabel("velocity window after release (ms)")
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle("bundle Hill fit against the velocity window (bars: window extent, +- 1 s.e.)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def all_figures(fig_dir: Path, fv, fits, traces, sl, slack_fit_rows, models, ref, P_iso, wstudy=None) -> list[Path]:
     out = []
     steps = [("load_clamp_traces.png", lambda p: load_clamp_traces(p, traces, list(models))),
              ("force_velocity.png", lambda p: force_velocity(p, fv, fits, models, ref, P_iso)),
              ("power_velocity.png", lambda p: power_velocity(p, fv, fits, models, ref))]
     if len(sl):
         steps.append(("slack_test.png", lambda p: slack(p, sl, slack_fit_rows)))
+    if wstudy is not None and len(wstudy):
+        steps.append(("window_study.png", lambda p: window_study(p, wstudy)))
     for name, fn in steps:
         try:
             out.append(fn(Path(fig_dir) / name))

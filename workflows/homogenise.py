@@ -75,8 +75,11 @@ def surrogate_models(cfg: RunConfig, ps, bm, sec) -> dict:
 
 
 def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, fe_info,
-            progress: bool = True) -> dict:
-    """Fits, surrogate runs, tables, parameter files and figures. Returns a summary dict."""
+            progress: bool = True, window_fe=None) -> dict:
+    """Fits, surrogate runs, tables, parameter files and figures. Returns a summary dict.
+
+    ``window_fe``: ``([(load_fraction, DataFrame)], P_iso_kPa)`` of the window study's FE
+    bundle clamps (``window_study.enabled``), or None."""
     from tqdm import tqdm
     from homogenize import slack_line_fit, write_table
     from homogenize.tables import crossval_from_fv_points, hill_params_row, slack_fit_row, slack_row
@@ -159,7 +162,31 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
         fv_rows += rows
         traces[(lev, "single_hill_eq")] = tr
     bar.close()
+
+    # the surrogate calibrated to the FE (the exported model) and its held-out predictions
+    calib, calib_tables = {}, []
+    for lev, hb in models.items():
+        if ref[lev] != "fe" or not fe_traces.get(lev):
+            continue
+        res = calibrate_level(cfg, lev, hb.with_matrix(ps.matrix), fe_traces[lev], pd.DataFrame(fv_rows), dur[lev])
+        if res is None:
+            continue
+        calib[lev], rows, tr, table = res
+        fv_rows += rows
+        traces[(lev, "surrogate")] = tr
+        P_iso[(lev, "surrogate")] = calib[lev][0].model.isometric_stress()
+        calib_tables.append(table)
     fv = pd.DataFrame(fv_rows)
+    for lev in calib:
+        f = _fit(lev, "surrogate", fv, P_iso[(lev, "surrogate")])
+        if f is not None:
+            fits[(lev, "surrogate")] = f
+            hill_rows.append(hill_params_row(lev, "surrogate", f))
+
+    # window study: Hill fits per velocity window of the FE and the 1D models (long clamps)
+    wstudy = None
+    if cfg.window_study:
+        wstudy = bundle_window_study(cfg, ps, models["bundle"], window_fe, calib.get("bundle"))
 
     # slack lines
     sl = pd.DataFrame(slack_rows)
@@ -174,12 +201,16 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
     # cross-validation: reference model vs the others, per load
     cv = []
     for lev in models:
-        for other in ("hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq"):
+        for other in ("hill_input", "multi_hill", "multi_hill_matrix", "single_hill_eq", "surrogate",
+                      "surrogate_cv"):
             if other == ref[lev]:
                 continue
             sub = fv[(fv.level == lev) & fv.model.isin([ref[lev], other])]
             if (sub.model == other).any() and (sub.model == ref[lev]).any():
                 cv.append(crossval_from_fv_points(sub, ref[lev], other))
+    if "bundle" in calib and (("bundle", "fe") in traces):
+        cv.append(unit_stress_crossval(models["bundle"], bm, sec, traces[("bundle", "fe")],
+                                       traces[("bundle", "surrogate")], fv))
     crossval = pd.concat(cv, ignore_index=True) if cv else pd.DataFrame(
         columns=["level", "model_a", "model_b", "quantity", "load_fraction", "value_a", "value_b"])
 
@@ -190,14 +221,19 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
         write_table("slack", sl, out)
     if slack_fit_rows:
         write_table("slack_fit", pd.DataFrame(slack_fit_rows), out)
+    if calib_tables:
+        write_table("calibration", pd.concat(calib_tables, ignore_index=True), out)
+    if wstudy is not None:
+        write_table("bundle_window_study", wstudy, out)
 
     # surrogate parameter files
     files = export_surrogate(cfg, ps, models["bundle"], equivalents.get("bundle"), fits.get(("bundle", ref["bundle"])),
-                             out)
+                             out, {lev: c[0] for lev, c in calib.items()})
     figs = []
     if cfg.figures:
         from . import figures
-        figs = figures.all_figures(out / "figures", fv, fits, traces, sl, slack_fit_rows, models, ref, P_iso)
+        figs = figures.all_figures(out / "figures", fv, fits, traces, sl, slack_fit_rows, models, ref, P_iso,
+                                   wstudy)
     summary = {"levels": {}, "files": [str(p) for p in files], "figures": [str(p) for p in figs],
                "reference_model": ref}
     for lev in models:
@@ -207,6 +243,13 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
             **({} if f is None else {"P0_kPa": f.P0_kPa, "P0_kPa_se": f.P0_kPa_se, "Vmax_L0_per_s": f.Vmax_L0_per_s,
                                      "Vmax_L0_per_s_se": f.Vmax_L0_per_s_se, "kc": f.kc, "kc_se": f.kc_se,
                                      "Vopt_L0_per_s": f.Vopt_L0_per_s, "Pmax_norm": f.Pmax_norm})}
+    for lev, (r, cvd) in calib.items():
+        summary["levels"][lev]["calibration"] = {
+            "candidate": r.candidate, **r.as_dict(), "max_abs_train_error": r.max_abs_velocity_error,
+            "max_abs_cv_error": max(abs(x[2]) for x in cvd.values())}
+        log.info("surrogate %s: calibrated (%s) %s; velocity error max %.2f %% (held-out %.2f %%)", lev,
+                 r.candidate, ", ".join(f"{n} {v:.4f} +- {s:.1g}" for n, v, s in zip(r.names, r.values, r.stderr)),
+                 100 * r.max_abs_velocity_error, 100 * max(abs(x[2]) for x in cvd.values()))
     for (lev, model), f in fits.items():
         log.info("fit %s/%s: P0 %.1f +- %.2g kPa, Vmax %.3f +- %.2g L0/s, k_c %.2f +- %.2g, Vopt %.3f L0/s",
                  lev, model, f.P0_kPa, f.P0_kPa_se, f.Vmax_L0_per_s, f.Vmax_L0_per_s_se, f.kc, f.kc_se,
@@ -225,24 +268,131 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
     return summary
 
 
-def export_surrogate(cfg, ps, bundle_hb, equivalent, fit, out: Path) -> list[Path]:
-    """``surrogate_params.toml`` (load_parameter_set format: the bundle's fibre types and
-    the single-Hill equivalent) and ``surrogate_bundle.toml`` (composition)."""
+def bundle_window_study(cfg, ps, hb, window_fe, calibrated) -> pd.DataFrame:
+    """The ``bundle_window_study`` table: the FE window-study clamps (if run), the multi-Hill
+    model with the matrix in parallel and the calibrated surrogate (if any), each through
+    load clamps of ``window_study.duration_s`` at ``window_study.loads``."""
+    from homogenize.window_study import window_study
+    traces, P_iso = {}, {}
+    if window_fe and window_fe[0]:
+        traces["fe"], P_iso["fe"] = window_fe
+    models = {"multi_hill_matrix": hb.with_matrix(ps.matrix)}
+    if calibrated is not None:
+        models["surrogate"] = calibrated[0].model
+    for name, m in models.items():
+        traces[name] = [(p, m.load_clamp(p, duration_s=cfg.window_duration_s, dt_s=cfg.surrogate_dt_s))
+                        for p in cfg.window_loads]
+        P_iso[name] = m.isometric_stress()
+    ws = window_study(traces, P_iso, "bundle", cfg.windows)
+    for r in ws.itertuples():
+        log.info("window study %s %s: Vmax %.4f +- %.2g L0/s, k_c %.2f +- %.2g (%d points)", r.model, r.window,
+                 r.Vmax_L0_per_s, r.Vmax_L0_per_s_se, r.kc, r.kc_se, r.n_points)
+    return ws
+
+
+def calibrate_level(cfg, lev, base, fe_tr, fv: pd.DataFrame, duration: float):
+    """Calibrate ``base`` (multi-Hill + matrix) to the FE load clamps of ``lev``.
+
+    Returns ``((result, cross_validation), fv_rows, traces, table)`` or None (logged) when
+    the level has too few clamps or the fit fails. The fv rows are the calibrated
+    surrogate's (``model = surrogate``) and the held-out predictions (``surrogate_cv``),
+    with velocities over the FE's own window of each load.
+    """
+    from homogenize import load_clamp_velocity
+    from homogenize.calibrate import CalibrationError, select_calibration
+    from homogenize.tables import fv_point_row
+    sel = fv[(fv.level == lev) & (fv.model == "fe")]
+    windows = {float(r.load_fraction): (float(r.window_start_s), float(r.window_end_s)) for r in sel.itertuples()}
+    trs = sorted(((float(p), df) for p, df in fe_tr if float(p) in windows), key=lambda x: x[0])
+    try:
+        res, cvd, table = select_calibration(base, trs, windows, dt_s=cfg.surrogate_dt_s, level=lev)
+    except CalibrationError as e:
+        log.warning("%s: surrogate not calibrated: %s", lev, e)
+        return None
+    rows, traces = [], []
+    for p, _ in trs:
+        w = {"t_start_s": windows[p][0], "t_end_s": windows[p][1], "shortening_budget_L0": None}
+        for model, hb in (("surrogate", res.model), ("surrogate_cv", cvd[p][3])):
+            d = hb.load_clamp(p, duration_s=duration, dt_s=cfg.surrogate_dt_s)
+            P = float(d.attrs["P_iso_kPa"])
+            rows.append(fv_point_row(lev, model, p, load_clamp_velocity(d, w, P0_kPa=P), P))
+            if model == "surrogate":
+                traces.append((p, d))
+    return (res, cvd), rows, traces, table
+
+
+def unit_stress_crossval(hb_types, bm, sec, fe_tr, sur_tr, fv: pd.DataFrame) -> pd.DataFrame:
+    """Per fibre type, the FE bundle's mean fibre stress (area-weighted over the type's fibres)
+    against the calibrated surrogate's unit stress, at the end of each load's FE window
+    (crossval rows ``quantity = stress_kPa[<type>]``)."""
+    from fullfem.bundle import bundle_surrogate
+    per_fibre = bundle_surrogate(bm, per="fibre", section=sec)
+    types = {n: u.name for n, u in zip(per_fibre.names, per_fibre.units)}
+    phi = dict(zip(per_fibre.names, per_fibre.phi))
+    sur = dict(sur_tr)
+    win = fv[(fv.level == "bundle") & (fv.model == "fe")].set_index("load_fraction").window_end_s
+    rows = []
+    for p, df in fe_tr:
+        if p not in sur or p not in win.index:
+            continue
+        t = float(win.loc[p])
+        ds = sur[p]
+        for typ in hb_types.names:
+            ids = [i for i, ty in types.items() if ty == typ and f"stress_kPa[{i}]" in df.columns]
+            if not ids or f"stress_kPa[{typ}]" not in ds.columns:
+                continue
+            w = np.array([phi[i] for i in ids])
+            s_fe = sum(wi * np.interp(t, df.time_s, df[f"stress_kPa[{i}]"]) for wi, i in zip(w, ids)) / w.sum()
+            s_su = float(np.interp(t, ds.time_s, ds[f"stress_kPa[{typ}]"]))
+            rows.append({"level": "bundle", "model_a": "fe", "model_b": "surrogate",
+                         "quantity": f"stress_kPa[{typ}]", "load_fraction": float(p), "value_a": float(s_fe),
+                         "value_b": s_su, "abs_error": s_su - float(s_fe),
+                         "rel_error": (s_su - float(s_fe)) / abs(float(s_fe))})
+    return pd.DataFrame(rows)
+
+
+def export_surrogate(cfg, ps, bundle_hb, equivalent, fit, out: Path, calibrated: dict | None = None) -> list[Path]:
+    """``surrogate_params.toml`` (load_parameter_set format) and ``surrogate_bundle.toml``
+    (composition, the matrix in parallel when calibrated).
+
+    With a calibration (``calibrated[level]``, :class:`homogenize.calibrate.CalibrationResult`)
+    the parameter file holds the bundle's units calibrated to the FE bundle (the types the
+    bundle file names), each single fibre's calibration as type ``<type>_fibre``, and the
+    single-Hill equivalent; without one, the input fibre types."""
     from surrogate.export import write_bundle_file, write_parameter_file
-    units = list(bundle_hb.units)
+    calibrated = calibrated or {}
+    cb = calibrated.get("bundle")
+    units = list(cb.model.units if cb is not None else bundle_hb.units)
+    for lev, r in calibrated.items():
+        if lev.startswith("fibre_"):
+            units.append(r.model.units[0].replace(name=f"{lev[len('fibre_'):]}_fibre"))
     if equivalent is not None:
         units.append(equivalent.units[0])
-    head = (f"Surrogate of the run in {out} (preset {cfg.preset}); generated by workflows.\n"
-            f"Fibre types of the bundle, and '{EQUIVALENT_NAME}': the single-Hill equivalent\n"
-            f"of the bundle's fitted force-velocity curve.")
-    p1 = write_parameter_file(out / "surrogate_params.toml", units, ps.matrix, dict(ps.slack_pool), head)
+    lines = [f"Surrogate of the run in {out} (preset {cfg.preset}); generated by workflows."]
+    if cb is not None:
+        lines.append("Bundle fibre types calibrated to the FE bundle's load clamps (homogenize.calibrate,")
+        lines.append(f"candidate {cb.candidate}; use them with the matrix in parallel, surrogate_bundle.toml):")
+        lines += [f"  {n} = {v:.6f} +- {s:.2g}" for n, v, s in zip(cb.names, cb.values, cb.stderr)]
+    for lev, r in calibrated.items():
+        if lev.startswith("fibre_"):
+            lines.append(f"'{lev[len('fibre_'):]}_fibre': the single FE fibre's calibration ({r.candidate}): "
+                         + ", ".join(f"{n} = {v:.6f} +- {s:.2g}" for n, v, s in zip(r.names, r.values, r.stderr)))
+    lines.append(f"'{EQUIVALENT_NAME}': the single-Hill equivalent of the bundle's fitted force-velocity curve.")
+    p1 = write_parameter_file(out / "surrogate_params.toml", units, ps.matrix, dict(ps.slack_pool), "\n".join(lines))
     info = {}
     if fit is not None:
         info = {"P0_kPa": fit.P0_kPa, "P0_kPa_se": fit.P0_kPa_se, "Vmax_L0_per_s": fit.Vmax_L0_per_s,
                 "Vmax_L0_per_s_se": fit.Vmax_L0_per_s_se, "kc": fit.kc, "kc_se": fit.kc_se}
-        info = {k: v for k, v in info.items() if v is not None and math.isfinite(v)}
+    if cb is not None:
+        for n, v, s in zip(cb.names, cb.values, cb.stderr):
+            key = n.replace("[", "_").replace("]", "")
+            info[key], info[f"{key}_se"] = v, s
+        info["calibration_max_abs_velocity_error"] = cb.max_abs_velocity_error
+    info = {k: v for k, v in info.items() if v is not None and math.isfinite(v)}
     p2 = write_bundle_file(out / "surrogate_bundle.toml", p1.name, dict(zip(bundle_hb.names, bundle_hb.phi)),
                            equivalent=EQUIVALENT_NAME if equivalent is not None else None,
                            L0_um=bundle_hb.L0_um, area_um2=bundle_hb.area_um2, info=info,
-                           header="Bundle composition from the FE mesh areas; [info]: the fit.")
+                           matrix_in_parallel=cb is not None,
+                           header="Bundle composition from the FE mesh areas; [info]: the fit"
+                                  + (" and the calibration factors." if cb is not None else "."))
     return [p1, p2]

@@ -33,7 +33,7 @@ from pathlib import Path
 from homogenize.tables import compare_tables
 
 REFERENCE_DIR = Path(__file__).resolve().parent.parent / "data" / "reference"
-TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit")
+TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit", "calibration", "bundle_window_study")
 TOLERANCES = {
     # primary results: the FE states are converged to a relative residual of 1e-8, and a
     # change of the solution path (linear solver, isometric step sequence) moves them by
@@ -49,6 +49,10 @@ TOLERANCES = {
     "abs_error": (1e-5, 1e-8), "rel_error": (1e-5, 1e-7),
     # threshold-crossing times, interpolated between time samples
     "recovery_time_s": (1e-5, 1e-12), "t_recovered_s": (1e-5, 1e-12),
+    # calibration: factors from a least-squares fit (converged to xtol 1e-10); their standard
+    # errors and the fit's error figures are small differences, as fit quality above
+    "stderr": (1e-4, 1e-12), "rms_rel": (1e-4, 1e-12), "bic": (1e-4, 1e-9),
+    "max_abs_train_error": (1e-4, 1e-9), "max_abs_cv_error": (1e-4, 1e-9),
 }
 
 

@@ -13,10 +13,11 @@ and area-weighted other parameters, time domain).
 
 Velocity window (SPEC 7: "constant velocity" is an approximation): every load
 clamp, FE or surrogate, goes through :func:`homogenize.load_clamp_velocity` with
-the run's ``analysis.clamp_window`` (default: t_skip 2 ms, start once the velocity
-and stress have settled, end after 0.03 L0 of shortening or at the trace end). If
-the velocity never settles in a short trace, the window is the trace's second
-half (``window_end_reason`` and ``window_start_s`` in fv_points tell which).
+the run's ``analysis.clamp_window``: in both presets the fixed window 20-50 ms after the
+release, for every level and load (why: the window study, README "velocity window"; a
+config may give the adaptive window of :class:`homogenize.LoadClampWindow` instead). If a
+trace is too short for the window, the window is the trace's second half
+(``window_end_reason`` and ``window_start_s`` in fv_points tell which).
 """
 from __future__ import annotations
 
@@ -105,6 +106,31 @@ def bundle_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[dict]:
     return out
 
 
+def window_cases(cfg: RunConfig, ps) -> list[dict]:
+    """The window study's bundle load clamps (``window_study.duration_s`` long), if enabled."""
+    if not cfg.window_study:
+        return []
+    base = bundle_cases(cfg, ps)[0]
+    out = []
+    for p in cfg.window_loads:
+        c = {k: v for k, v in base.items() if k != "vtu_dir"}
+        c.update(label=f"window-{_label_load(p)}", study="window",
+                 protocol={"load_fraction": p, "duration_s": cfg.window_duration_s, "dt_max_s": cfg.window_dt_max_s})
+        out.append(c)
+    return out
+
+
+def window_traces(cases: list[dict], store: CaseStore):
+    """``([(load_fraction, DataFrame)], P_iso_kPa)`` of the finished window-study cases."""
+    traces, P_iso = [], None
+    for c in cases:
+        if store.done(c):
+            df, meta = store.load(c)
+            traces.append((c["protocol"]["load_fraction"], df))
+            P_iso = float(meta["attrs"]["P_iso_kPa"])
+    return traces, P_iso
+
+
 # ----------------------------------------------------------------------------- extraction
 def clamp_velocity(df: pd.DataFrame, P_iso: float, window: dict):
     """:func:`homogenize.load_clamp_velocity` with the run's window; falls back to the
@@ -143,7 +169,7 @@ def fe_results(cases: list[dict], store: CaseStore, cfg: RunConfig):
     from homogenize.tables import fv_point_row, slack_row
     fv, slack, traces, info = [], [], {}, {}
     for c in cases:
-        if not store.done(c):
+        if c.get("study") or not store.done(c):
             continue
         df, meta = store.load(c)
         a = meta["attrs"]

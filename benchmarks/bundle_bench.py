@@ -53,7 +53,9 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     out = {"preset": preset, "solver": solver, "duration_s": duration_s, "dt_max_s": dt_max_s}
 
     def save():
+        from fullfem.solver import solver_info
         out["peak_rss_mb"] = peak_rss_mb()
+        out["solver_info"] = solver_info(spec.problem.linear_solver)     # which factorisation ran
         out["t_elapsed_s"] = time.perf_counter() - t0
         if progress_file:
             Path(progress_file).write_text(json.dumps(out))

@@ -28,6 +28,7 @@ from fullfem.dofs import DofMap  # noqa: E402
 from fullfem.material import mooney_rivlin, neo_hookean, spec_matrix  # noqa: E402
 from fullfem.mesh import block_mesh  # noqa: E402
 from fullfem.problem import Problem  # noqa: E402
+from fullfem.solver import solver_info  # noqa: E402
 
 MU_NH, K_BULK = 2.5, 1000.0
 
@@ -123,7 +124,8 @@ def main(argv=None):
                nnz=prob.pattern.nnz, t_setup_s=t_setup, t_pattern_s=prob.t_pattern, steps=steps,
                total=dict(iterations=n_it, t_wall_s=tot["wall"], t_assembly_s=tot["assembly"],
                           t_solve_s=tot["solve"], t_rest_s=rest),
-               threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)))
+               threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)),
+               solver=solver_info(prob.linear_solver))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"wrote {args.out}")

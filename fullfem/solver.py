@@ -56,6 +56,26 @@ class LinearSolverError(RuntimeError):
     """A linear solver is unavailable or failed."""
 
 
+def solver_info(solver) -> dict:
+    """What a linear solver object used so far, as scalars for a manifest or benchmark JSON:
+    ``linear_solver`` (name), ``factorisation`` (``pardiso_ldl``, ``superlu``, ``none`` or
+    ``pypardiso`` per solve), ``factor_dtype``, ``n_factorisations`` and
+    ``n_krylov_iterations`` (where the solver counts them).
+
+    Examples
+    --------
+    >>> solver_info(make_linear_solver("superlu"))["factorisation"]
+    'superlu'
+    """
+    inner = getattr(solver, "_lu", solver)               # AutoSolver -> its ReusedLUSolver
+    inner = inner if isinstance(inner, ReusedLUSolver) else solver
+    return {"linear_solver": getattr(solver, "name", type(solver).__name__),
+            "factorisation": getattr(inner, "last_backend", getattr(inner, "backend_name", "none")),
+            "factor_dtype": getattr(inner, "last_dtype", "float64"),
+            "n_factorisations": int(getattr(inner, "n_factor", 0)),
+            "n_krylov_iterations": int(getattr(inner, "n_krylov_iterations", 0))}
+
+
 class PermutedLU:
     """SuperLU factors of ``K[perm][:, perm]`` (float64 or float32) that solve with ``K``
     itself, in float64."""
@@ -139,6 +159,7 @@ class SuperLUSolver:
     """
 
     name = "superlu"
+    backend_name = "superlu"
 
     def __init__(self):
         self._order = _Ordering()
@@ -262,6 +283,7 @@ class PardisoSolver:
     """MKL PARDISO through pypardiso."""
 
     name = "pardiso"
+    backend_name = "pypardiso"
 
     def __init__(self):
         try:
@@ -479,6 +501,8 @@ class ReusedLUSolver:
         self.n_krylov = 0
         self.n_krylov_iterations = 0     # preconditioned GMRES iterations, all solves
         self.last_iterations = 0
+        self.last_backend = "none"       # factorisation of the last LU: pardiso_ldl or superlu
+        self.last_dtype = "float64"
 
     def uses_pardiso(self, n_eq: int) -> bool:
         """Whether a tangent of ``n_eq`` equations is factored by PARDISO (else SuperLU)."""
@@ -513,6 +537,8 @@ class ReusedLUSolver:
         reuse = None
         if self._lu is None:
             self._lu = symmetric_lu(K, self.diag_pivot_thresh, self._order(K, near_null), dtype)
+        self.last_backend = "pardiso_ldl" if isinstance(self._lu, PardisoLDL) else "superlu"
+        self.last_dtype = np.dtype(dtype).name
         self._n = K.shape[0]
         self.n_factor += 1
         self._excess_its = 0

@@ -115,3 +115,22 @@ def test_newton_retries_accurately_after_stagnation():
         s.iterative = False
         newton(evaluate, np.zeros(2), np.arange(2), s, rtol=1e-12, max_iter=25)
     assert make_linear_solver("superlu").__class__.__dict__.get("iterative", False) is False
+
+
+def test_solver_info_names_the_factorisation_used():
+    from fullfem.solver import solver_info
+    mesh = block_mesh(50.0, 50.0, 500.0, 3, 3, 30)
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))
+    top = mesh.nodes_where(2, 500.0)
+    bc.fix(top, 2, 0.0)
+    for name, fact in (("auto", "superlu"), ("superlu", "superlu"), ("lu_reuse", "superlu")):
+        prob = Problem(mesh, bc, matrix=mooney_rivlin(1.25, 0.0, 1000.0), linear_solver=name)
+        assert solver_info(prob.linear_solver)["factorisation"] in ("none", "superlu")
+        prob.dofs.set_values(top, 2, 5.0)
+        prob.step(dt=1.0)
+        info = solver_info(prob.linear_solver)
+        assert info["linear_solver"] == name and info["factorisation"] == fact, info
+        assert info["factor_dtype"] == "float64"          # below SINGLE_MIN_EQ equations
+        if name != "superlu":
+            assert info["n_factorisations"] >= 1 and info["n_krylov_iterations"] >= 1

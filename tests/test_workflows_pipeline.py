@@ -131,6 +131,10 @@ def test_manifest(serial_run):
     peaks = m["fe_cases"]["case_peak_rss_MiB"]
     assert len(peaks) == 16 and all(20 < x < 4000 for x in peaks.values())
     assert m["fe_cases"]["peak_rss_MiB_largest_case"] == max(peaks.values())
+    # every case records which linear solver and factorisation it used (tiny meshes: SuperLU)
+    attrs = [json.loads(p.read_text())["attrs"] for p in (out / "cases").glob("*.json")]
+    assert all(a["linear_solver"] == "auto" and a["factorisation"] == "superlu" for a in attrs)
+    assert set(m["fe_cases"]["case_solver"].values()) == {"auto/superlu/float64"}
     assert m["config"]["fibre_loads"] == [0.2, 0.5, 0.8]
 
 

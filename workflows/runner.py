@@ -180,6 +180,8 @@ def execute_case(case: dict) -> dict:
                      isometric_wall_s=t_iso, worker_pid=os.getpid())
         if hasattr(sp, "area_fraction_by_type"):
             attrs.update({f"area_fraction[{t}]": v for t, v in sp.area_fraction_by_type().items()})
+        from fullfem.solver import solver_info
+        attrs.update(solver_info(sp.problem.linear_solver))   # which solver / factorisation ran
         attrs["peak_rss_MiB"] = peak_rss_mib()
         return {"ok": True, "frame": df, "attrs": attrs, "wall_s": time.perf_counter() - t0,
                 "peak_rss_mib": attrs["peak_rss_MiB"]}
@@ -255,6 +257,7 @@ class SweepReport:
     wall_s: float = 0.0
     case_wall_s: dict = field(default_factory=dict)   # case name -> worker wall time
     case_peak_rss_mib: dict = field(default_factory=dict)   # case name -> worker peak memory
+    case_solver: dict = field(default_factory=dict)   # case name -> "solver/factorisation/dtype"
 
     @property
     def peak_rss_mib_largest_case(self) -> float | None:
@@ -266,7 +269,8 @@ class SweepReport:
         return {"computed": len(self.computed), "skipped": len(self.skipped),
                 "failed": dict(self.failed), "wall_s": self.wall_s,
                 "peak_rss_MiB_largest_case": self.peak_rss_mib_largest_case,
-                "case_wall_s": self.case_wall_s, "case_peak_rss_MiB": self.case_peak_rss_mib}
+                "case_wall_s": self.case_wall_s, "case_peak_rss_MiB": self.case_peak_rss_mib,
+                "case_solver": self.case_solver}
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -324,6 +328,9 @@ def run_cases(cases: list[dict], store: CaseStore, *, workers: int | None = None
         store.save(c, res)
         rep.case_wall_s[n] = res["wall_s"]
         rep.case_peak_rss_mib[n] = res.get("peak_rss_mib", math.nan)
+        a = res.get("attrs") or {}
+        if "factorisation" in a:
+            rep.case_solver[n] = f"{a['linear_solver']}/{a['factorisation']}/{a['factor_dtype']}"
         if res["ok"]:
             rep.computed.append(n)
         else:

@@ -233,7 +233,7 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
     if cfg.figures:
         from . import figures
         figs = figures.all_figures(out / "figures", fv, fits, traces, sl, slack_fit_rows, models, ref, P_iso,
-                                   wstudy)
+                                   wstudy, section=sec)
     summary = {"levels": {}, "files": [str(p) for p in files], "figures": [str(p) for p in figs],
                "reference_model": ref}
     for lev in models:

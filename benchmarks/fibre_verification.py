@@ -1,4 +1,4 @@
-"""3D single fibre against the 1D Hill law: isometric stress, load-clamp velocities, slack test.
+"""3D single fibre against its 1D references: isometric stress, load-clamp velocities, slack test.
 
 Run: ``python benchmarks/fibre_verification.py [--presets coarse medium source]
 [--loads 0.1 0.3 0.5 0.7 0.9] [--fibre-stretch isochoric full] [--grips clamped free]
@@ -9,11 +9,12 @@ condition (clamped: the source configuration; free: lateral motion free at both 
 prints and writes (JSON, default benchmarks/out/fibre_verification.json):
 
 - the isometric stress of the 3D fibre vs the 1D law (SPEC section 7), relative error;
-- per load p, the load-clamp velocity of the 3D fibre vs the 1D surrogate at the same
-  load fraction of each model's own isometric stress, both measured by a straight
-  line over the same window (t in [t_a, t_b], default 20-50 ms), relative error;
+- per load p, the load-clamp velocity of the 3D fibre vs the exact 1D reference (the Hill
+  law with the matrix in parallel, ``multi_hill_matrix``) and vs the Hill law alone (the
+  matrix's share), at the same load fraction of each model's own isometric stress, all
+  measured by a straight line over the same window (t in [t_a, t_b], default 20-50 ms);
 - the slack-test line (dL 9-15 %): intercept (SE extension) and slope (V0) of the 3D
-  fibre vs the 1D surrogate and vs SPEC section 7's SE extension;
+  fibre vs the 1D model with the matrix and vs SPEC section 7's SE extension;
 - wall time per protocol.
 """
 from __future__ import annotations
@@ -62,6 +63,7 @@ def main(argv=None):
     for stretch, grips, preset, typ in configs:
         f = ps[typ]
         one_d = HillBundle([f], [1.0])
+        one_dm = one_d.with_matrix(ps.matrix)            # the exact 1D reference (SPEC section 7)
         P1 = one_d.isometric_stress()
         t0 = time.perf_counter()
         sp = fibre_specimen(f, diameter_um=a.diameter_um, preset=preset, fibre_stretch=stretch, grips=grips)
@@ -76,12 +78,15 @@ def main(argv=None):
             wall = time.perf_counter() - t0
             V3 = window_velocity(df, t_a, t_b)
             V1 = window_velocity(one_d.load_clamp(p, duration_s=t_b, dt_s=1e-4), t_a, t_b)
-            rec["loads"].append({"p": p, "V3d_L0_per_s": V3, "V1d_L0_per_s": V1,
-                                 "rel_error": V3 / V1 - 1, "wall_s": wall, "steps": len(df) - 1,
+            Vm = window_velocity(one_dm.load_clamp(p, duration_s=t_b, dt_s=1e-4), t_a, t_b)
+            rec["loads"].append({"p": p, "V3d_L0_per_s": V3, "V1d_L0_per_s": V1, "V1d_matrix_L0_per_s": Vm,
+                                 "rel_error": V3 / V1 - 1, "rel_error_vs_matrix": V3 / Vm - 1,
+                                 "wall_s": wall, "steps": len(df) - 1,
                                  "newton_per_step": float(df.newton_iterations.iloc[1:].mean()),
                                  "J_min": float(df.J_min.min()), "J_max": float(df.J_max.max())})
-            print(f"{stretch:9s} {grips:7s} {preset:6s} {typ} p={p:.2f}: V3d {V3:.5f} V1d {V1:.5f} L0/s "
-                  f"err {100 * (V3 / V1 - 1):+.2f} % ({wall:.2f} s, {len(df) - 1} steps)", flush=True)
+            print(f"{stretch:9s} {grips:7s} {preset:6s} {typ} p={p:.2f}: V3d {V3:.5f} L0/s; vs Hill+matrix "
+                  f"{Vm:.5f} {100 * (V3 / Vm - 1):+.3f} %, vs Hill alone {V1:.5f} {100 * (V3 / V1 - 1):+.2f} %"
+                  f" ({wall:.2f} s, {len(df) - 1} steps)", flush=True)
         dts3, dts1 = [], []
         try:
             for dL in a.slack:
@@ -89,7 +94,7 @@ def main(argv=None):
                 d3 = sp.slack_test(dL, hold_s=0.35)
                 rec.setdefault("slack_wall_s", []).append(time.perf_counter() - t0)
                 dts3.append(recovery_time(d3, P3, 1e-3))
-                dts1.append(recovery_time(one_d.slack_test(dL, hold_s=0.35), P1, 1e-3))
+                dts1.append(recovery_time(one_dm.slack_test(dL, hold_s=0.35), P1, 1e-3))
         except ProtocolError as e:            # e.g. a lateral-free fibre buckling under the step
             rec["slack"] = {"dL": a.slack, "error": str(e)}
             print(f"{stretch:9s} {grips:7s} {preset:6s} {typ}: slack test failed: {e}", flush=True)
@@ -98,7 +103,7 @@ def main(argv=None):
             continue
         s3, i3 = np.polyfit(dts3, a.slack, 1)
         s1, i1 = np.polyfit(dts1, a.slack, 1)
-        lm_iso = one_d.isometric_state()[0][0]
+        lm_iso = one_d.isometric_state()[0][0]      # SPEC 7: ln(1 + P/beta)/alpha k/(1+k) at lambda_f = 1
         rec["slack"] = {"dL": a.slack, "recovery_3d_s": dts3, "recovery_1d_s": dts1,
                         "intercept_3d": i3, "slope_3d_L0_per_s": s3,
                         "intercept_1d": i1, "slope_1d_L0_per_s": s1,

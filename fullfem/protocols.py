@@ -13,7 +13,9 @@ at L0 (:meth:`Specimen.isometric_state`), computed once per specimen and reused;
 
 Every protocol returns a pandas DataFrame: ``time_s, length_um, length_L0, force_nN,
 stress_kPa`` (nominal: force / undeformed cross-section area), ``activation``,
-``dt_s``, ``newton_iterations``, ``J_min``, ``J_max``, ``t_assembly_s``, ``t_solve_s``
+``dt_s``, ``newton_iterations``, ``newton_accurate_retry`` (1 where Newton stagnated with
+inexact linear solves and solved the step again accurately, :func:`fullfem.solver.newton`),
+``J_min``, ``J_max``, ``t_assembly_s``, ``t_solve_s``
 (wall time of the step's assembly and linear solves) and, per fibre group (fibre id
 of a bundle), ``stress_kPa[<id>]``: the group's share of the grip force over its own
 undeformed area (mean axial nominal stress at the grip).
@@ -253,7 +255,9 @@ class Specimen:
                                   minlength=self.group_ids.size)
         row = {"time_s": t, "length_um": self.L0_um + u, "length_L0": 1.0 + u / self.L0_um,
                "force_nN": F, "stress_kPa": F / self.area_um2, "activation": act, "dt_s": dt,
-               "newton_iterations": iters, "J_min": float(J.min()), "J_max": float(J.max()),
+               "newton_iterations": iters,
+               "newton_accurate_retry": int(rec is not None and rec.accurate_retry),
+               "J_min": float(J.min()), "J_max": float(J.max()),
                "t_assembly_s": rec.t_assembly if rec is not None else 0.0,
                "t_solve_s": rec.t_solve if rec is not None else 0.0}
         if self.group_ids.size > 1:

@@ -43,6 +43,17 @@ def test_free_grip_bundle_load_clamp_equals_multi_hill_with_matrix(homogeneous, 
     assert v3 == pytest.approx(v1, rel=5e-3), p
 
 
+def test_default_solver_on_the_bundle_matches_a_direct_solve(homogeneous):
+    """The auto solver (reused factorisations + GMRES, accurate retry on stagnation) gives the
+    bundle trace of a direct solve at every Newton iteration (free grips, lightest load)."""
+    from fullfem.bundle import bundle_specimen as make
+    sp, _ = homogeneous
+    auto = sp.load_clamp(0.05, duration_s=0.02)
+    direct = make(preset="coarse", grips="free", linear_solver="superlu").load_clamp(0.05, duration_s=0.02)
+    assert len(auto) == len(direct) and auto.newton_iterations.max() <= 8
+    np.testing.assert_allclose(auto.length_L0, direct.length_L0, rtol=1e-7)
+
+
 def test_free_grip_bundle_isovelocity_tension_equals_multi_hill_with_matrix(homogeneous):
     sp, one_d = homogeneous
     for V in (0.1, 0.3):

@@ -148,7 +148,7 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
     ----------
     section : segmented cross-section (default: :func:`load_synthetic_section`)
     preset : mesh resolution, a key of :data:`fullfem.bundle_mesh.BUNDLE_PRESETS`
-        (coarse 2,128 hexes; medium 8,844; source 24,500)
+        (coarse 2,128 hexes; medium 8,844; source 24,500; fine 66,240)
     params : :class:`surrogate.params.ParameterSet` for the default synthetic section;
         a given section already carries its parameters (pass them to ``load_section``)
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)

@@ -34,11 +34,15 @@ from fullfem.section import Section, SectionError, check_fibre_geometry
 #: shipped synthetic section (:func:`fullfem.section.load_synthetic_section`):
 #: coarse 2,128 hexes / 2,736 nodes; medium 8,844 / 10,387;
 #: source 24,500 / 27,347 (source: 24,495 elements, 25,064 nodes; a pixel mesh has
-#: relatively more boundary nodes than the source's free hex/wedge mesh).
+#: relatively more boundary nodes than the source's free hex/wedge mesh);
+#: fine 66,240 / 71,709 (finer than the source, for mesh-convergence studies:
+#: ``benchmarks/mesh_convergence.py``). The pixel grids are not nested, so the
+#: staircase fibre areas change slightly (and not monotonically) between presets.
 BUNDLE_PRESETS = {
     "coarse": dict(mesh_pixel_um=10.0, n_axial=8),
     "medium": dict(mesh_pixel_um=6.0, n_axial=12),
     "source": dict(mesh_pixel_um=5.5, n_axial=28),
+    "fine": dict(mesh_pixel_um=4.0, n_axial=40),
 }
 
 

@@ -161,8 +161,3 @@ class DofMap:
         if not self.is_prescribed[eqs].all():
             raise DofError(f"set_values: component {comp} of some nodes is not prescribed")
         self.value[eqs] = values_um
-
-    def eqs_of(self, nodes, comp: int) -> np.ndarray:
-        """Equations of component ``comp`` of ``nodes`` (unique)."""
-        nodes = np.asarray(nodes, dtype=np.int64).ravel()
-        return np.unique(self.nd2eq[3 * nodes + int(comp)])

@@ -132,17 +132,6 @@ def neo_hookean(mu_kPa: float, lambda_kPa: float) -> Material:
     return Material(LAW_NEO_HOOKEAN, np.array([mu_kPa, lambda_kPa, 0.0]), "neo-hookean")
 
 
-def material_by_name(name: str, **kw) -> Material:
-    """'spec' | 'mooney-rivlin' | 'neo-hookean' with keyword parameters (kPa)."""
-    if name == "spec":
-        return spec_matrix(kw.get("params"))
-    if name == "mooney-rivlin":
-        return mooney_rivlin(kw["c1_kPa"], kw.get("c2_kPa", 0.0), kw["k_kPa"])
-    if name == "neo-hookean":
-        return neo_hookean(kw["mu_kPa"], kw["lambda_kPa"])
-    raise MaterialError(f"unknown material '{name}'; known: {sorted(LAW_NAMES)}")
-
-
 # ---------------------------------------------------------------------------
 # numba point functions
 # ---------------------------------------------------------------------------

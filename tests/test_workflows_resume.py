@@ -85,3 +85,28 @@ def test_case_keys_follow_the_inputs(tmp_path):
     same = [case_key(x) == case_key(y) for x, y in zip(a, c)]
     # fast-fibre cases are unchanged, slow-fibre and bundle cases change
     assert same == [x["level"] == "fibre_fast" for x in a]
+
+
+def test_code_digest_covers_subpackages(tmp_path, monkeypatch):
+    """A module moved into (or changed inside) a subpackage of fullfem/surrogate must make
+    every FE case new: the digest hashes the whole package trees with relative paths."""
+    import shutil
+    import workflows.runner as runner
+    root = tmp_path / "src"
+    for pkg in ("surrogate", "fullfem"):
+        (root / pkg).mkdir(parents=True)
+        (root / pkg / "__init__.py").write_text("")
+    (root / "workflows").mkdir()
+    shutil.copy(runner.__file__, root / "workflows" / "runner.py")
+    monkeypatch.setattr(runner, "__file__", str(root / "workflows" / "runner.py"))
+    digest = runner.code_digest.__wrapped__            # uncached (the pipeline caches it per process)
+    d0 = digest()
+    sub = root / "fullfem" / "fe"
+    sub.mkdir()
+    (sub / "element.py").write_text("X = 1\n")
+    d1 = digest()
+    (sub / "element.py").write_text("X = 2\n")
+    d2 = digest()
+    (sub / "element.py").rename(root / "fullfem" / "element.py")
+    d3 = digest()
+    assert len({d0, d1, d2, d3}) == 4

@@ -52,13 +52,14 @@ def canonical(obj) -> str:
 
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
-    """sha256 of the source of the packages a case's result depends on (surrogate, fullfem):
-    a code change makes every case new."""
+    """sha256 of the source of the packages a case's result depends on (surrogate, fullfem),
+    their whole trees (subpackages too), with each file's path relative to its package:
+    a code change, or a moved module, makes every case new."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     for pkg in ("surrogate", "fullfem"):
-        for f in sorted((root / pkg).glob("*.py")):
-            h.update(f.name.encode())
+        for f in sorted((root / pkg).rglob("*.py")):
+            h.update(f.relative_to(root).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()
 

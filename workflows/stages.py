@@ -23,13 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from .config import RunConfig, sha256_file
+from .config import RunConfig
 from .runner import CaseStore, case_name, code_digest
 
 log = logging.getLogger("workflows")
@@ -216,16 +214,3 @@ def validate_inputs(cfg: RunConfig, ps, fe: bool = True):
         except (ValueError, TypeError) as e:
             raise ConfigError(f"fibre.mesh: {e}") from None
     return bm, sec
-
-
-def file_digest(path) -> str:
-    return sha256_file(path)
-
-
-def nan_to_none(x):
-    return None if isinstance(x, float) and math.isnan(x) else x
-
-
-def mean_or_nan(xs):
-    xs = [x for x in xs if x is not None and np.isfinite(x)]
-    return float(np.mean(xs)) if xs else math.nan

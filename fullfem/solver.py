@@ -14,8 +14,9 @@ Linear solvers (``make_linear_solver(name)``):
   Newton residual (inexact Newton, see :func:`linear_tolerance`).
 - ``pardiso``: pypardiso (MKL PARDISO, a factorisation per solve) if importable, else
   :class:`LinearSolverError`.
-- ``auto`` (default): lu_reuse below ``AUTO_AMG_MIN_EQ`` free equations, above
-  it pardiso if importable, else amg (see :class:`AutoSolver` for the figures).
+- ``auto`` (default): lu_reuse (PARDISO's LDL^T from ``PARDISO_MIN_EQ`` equations when
+  pypardiso is installed, at any size); without PARDISO, SuperLU below ``AUTO_AMG_MIN_EQ``
+  free equations and amg above (see :class:`AutoSolver` for the figures).
 
 Examples
 --------
@@ -299,7 +300,12 @@ class PardisoSolver:
 
 
 class AutoSolver:
-    """lu_reuse below ``AUTO_AMG_MIN_EQ`` free equations; above, pardiso if importable, else amg.
+    """lu_reuse, with PARDISO's LDL^T factors at any size when pypardiso is installed; without
+    PARDISO, lu_reuse (SuperLU) below ``AUTO_AMG_MIN_EQ`` free equations and amg above.
+
+    (Before, ``pardiso`` - a fresh unsymmetric factorisation per solve - was used above
+    ``AUTO_AMG_MIN_EQ`` even with PARDISO's LDL^T available: the 66k-hexahedra bundle's
+    Newton iterations then each paid a full factorisation.)
 
     Measured on 2 shared cores (benchmarks/fe_assembly.py, passive_block.py,
     bundle_bench.py), one solve: 5.2k dofs (5x5x50 block) superlu ~0.1 s, amg ~0.4 s;
@@ -350,18 +356,18 @@ class AutoSolver:
         """Preconditioned GMRES iterations so far (LU path)."""
         return self._lu.n_krylov_iterations
 
+    def _uses_lu(self, n_eq: int) -> bool:
+        return n_eq < AUTO_AMG_MIN_EQ or self._lu.uses_pardiso(n_eq)
+
     def factor(self, K, near_null=None):
         """A seed for :meth:`reset` (LU factors) if K is solved by the LU, else None."""
-        return self._lu.factor(K, near_null) if K.shape[0] < AUTO_AMG_MIN_EQ else None
+        return self._lu.factor(K, near_null) if self._uses_lu(K.shape[0]) else None
 
     def solve(self, K, b, tol, near_null=None):
-        if K.shape[0] < AUTO_AMG_MIN_EQ:
+        if self._uses_lu(K.shape[0]):
             return self._lu.solve(K, b, tol, near_null)
         if self._big is None:
-            try:
-                self._big = PardisoSolver()
-            except LinearSolverError:
-                self._big = AMGSolver()
+            self._big = AMGSolver()
         return self._big.solve(K, b, tol, near_null)
 
 
@@ -503,6 +509,7 @@ class ReusedLUSolver:
         self.last_iterations = 0
         self.last_backend = "none"       # factorisation of the last LU: pardiso_ldl or superlu
         self.last_dtype = "float64"
+        self._double_sizes = set()       # sizes whose float32 factors failed to precondition
 
     def uses_pardiso(self, n_eq: int) -> bool:
         """Whether a tangent of ``n_eq`` equations is factored by PARDISO (else SuperLU)."""
@@ -520,12 +527,14 @@ class ReusedLUSolver:
             return int(self._factor_cost)
         return 20 if self.uses_pardiso(max(self._n, 0)) else 60
 
-    def _factor(self, K, near_null=None):
+    def _factor(self, K, near_null=None, dtype=None):
         old, self._lu = self._lu, None           # free the old factors first (peak memory) ...
         if self._seed is not None:               # ... including a seed's (its owner refactors)
             self._seed.lu = None
             self._seed = None
-        dtype = np.float32 if K.shape[0] >= self.single_min_eq else np.float64
+        if dtype is None:
+            single = K.shape[0] >= self.single_min_eq and K.shape[0] not in self._double_sizes
+            dtype = np.float32 if single else np.float64
         reuse, old = (old if isinstance(old, PardisoLDL) else None), None
         if self.uses_pardiso(K.shape[0]):
             try:                                 # PARDISO takes over the old analysis, or frees it
@@ -582,10 +591,18 @@ class ReusedLUSolver:
         self._stale = False
         self._factor(K, near_null)
         # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed;
-        # if even that fails (unsuitable diagonal pivots), the robust direct solve decides
+        # float32 factors that cannot reach the tolerance (an ill-conditioned tangent: a slender
+        # body's soft modes) are redone in float64, from then on for this size; if even that
+        # fails (unsuitable diagonal pivots), the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
         if ok:
             return x
+        if self.last_dtype == "float32":
+            self._double_sizes.add(n)
+            self._factor(K, near_null, np.float64)
+            x, ok = self._krylov(K, b, tol)
+            if ok:
+                return x
         self._lu = None
         return SuperLUSolver().solve(K, b, tol, near_null)
 

@@ -417,3 +417,44 @@ def test_pardiso_failure_falls_back_to_superlu(monkeypatch):
         x = r.solve(K, b, 1e-10, nn)
     assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
     assert isinstance(r._lu, solver.PermutedLU)
+
+
+def test_float32_factors_that_cannot_precondition_are_redone_in_float64(monkeypatch):
+    """Float32 factors of an ill-conditioned tangent (a slender block's soft modes) may not
+    reach the tolerance (here simulated): lu_reuse refactors in float64, and keeps float64 for
+    that size from then on, instead of falling back to a direct SuperLU solve."""
+    from fullfem.solver import ReusedLUSolver
+    K, nn = block_tangent()
+    b = np.random.default_rng(9).standard_normal(K.shape[0])
+    r = ReusedLUSolver(single_min_eq=10, backend="superlu")
+    real = ReusedLUSolver._krylov
+
+    def krylov(self, K_, b_, tol):
+        x, ok = real(self, K_, b_, tol)
+        return x, ok and self.last_dtype == "float64"        # float32 factors "fail"
+    monkeypatch.setattr(ReusedLUSolver, "_krylov", krylov)
+    x = r.solve(K, b, 1e-10, nn)
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+    assert r.last_dtype == "float64" and r.n_factor == 2 and K.shape[0] in r._double_sizes
+    r.reset()
+    r.solve(K, b, 1e-10, nn)                                  # the next factorisation: float64 at once
+    assert r.n_factor == 3 and r.last_dtype == "float64"
+
+
+def test_auto_uses_pardiso_factors_above_the_amg_size(monkeypatch):
+    """Above AUTO_AMG_MIN_EQ equations auto keeps the reused LDL^T factors when PARDISO is
+    installed (before, a fresh unsymmetric factorisation per solve), else AMG."""
+    import fullfem.solver as solver
+    from fullfem.solver import AutoSolver, pardiso_available, solver_info
+    K, nn = block_tangent()
+    b = np.random.default_rng(10).standard_normal(K.shape[0])
+    monkeypatch.setattr(solver, "AUTO_AMG_MIN_EQ", 10)
+    a = AutoSolver()
+    a._lu.pardiso_min_eq = 10
+    x = a.solve(K, b, 1e-10, nn)
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b) or not pardiso_available()
+    if pardiso_available():
+        assert solver_info(a)["factorisation"] == "pardiso_ldl" and a.n_factor == 1 and a._big is None
+        assert a.factor(K, nn) is not None
+    else:
+        assert a.n_factor == 0 and isinstance(a._big, solver.AMGSolver) and a.factor(K, nn) is None

@@ -168,8 +168,9 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
         raise ValueError(f"bundle_specimen: unknown preset '{preset}'; known: {sorted(BUNDLE_PRESETS)}")
     kw = {**BUNDLE_PRESETS[preset], **mesh_kw}
     bm = bundle_mesh(section, **kw)
+    mesh = preset if not mesh_kw else ", ".join(f"{k} {v:g}" for k, v in kw.items())
     return BundleSpecimen(section, bm, matrix=matrix, linear_solver=linear_solver,
-                          name=f"bundle {section.n_fibres} fibres {preset}", fibre_stretch=fibre_stretch,
+                          name=f"bundle {section.n_fibres} fibres ({mesh})", fibre_stretch=fibre_stretch,
                           grips=grips)
 
 

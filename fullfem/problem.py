@@ -68,6 +68,7 @@ class StepResult:
     time: float                  # s, time at the end of the step
     reactions: list              # nN, internal force on each rigid section (dofmap.sections order)
     ce_iterations_failed: int    # Gauss points whose CE update failed (0 when converged)
+    U: np.ndarray | None = None  # equation vector of the solution, um (a guess for another solve)
 
 
 def _per_element(x, m, name, dtype):
@@ -314,7 +315,7 @@ class Problem:
         if commit:
             self.commit()
         return StepResult(rec, self.time if commit else self.time + dt, reactions,
-                          int((self._status == 2).sum()))
+                          int((self._status == 2).sum()), U.copy())
 
     def commit(self) -> None:
         """Accept the last converged step: CE stretch, displacements, forces, time."""

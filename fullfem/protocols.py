@@ -320,16 +320,23 @@ class Specimen:
                 if ctrl.extrapolate and hist and hist[-1][2] == mode:
                     same = hist if all(x[2] == mode for x in hist) else hist[-1:]
                     guesses.insert(0, _extrapolate(U_old, same, h, ctrl.extrapolation_order))
+                res = None
                 for guess in guesses:
                     try:
                         res = p.step(h, act(t + h), rtol=ctrl.rtol, U_guess=guess)
                         break
                     except ConvergenceError as e:
                         err = e
-                else:
-                    h /= ctrl.cut
-                    continue
-                break
+                if res is None and not seg_steps:
+                    # a jump (release, ramp start) Newton cannot take at once: a smaller dt does
+                    # not shrink the jump of the drive, so walk the drive up to it first
+                    try:
+                        res = self._continued_step(mode, val, h, act(t + h), ctrl)
+                    except ConvergenceError as e:
+                        err = e
+                if res is not None:
+                    break
+                h /= ctrl.cut
             else:
                 raise ProtocolError(
                     f"{self.name}: {what}: step from t = {t:.6g} s failed after {ctrl.max_cuts}"
@@ -349,6 +356,23 @@ class Specimen:
             if on_breakpoint is not None and abs(t - nxt) <= 1e-12 * max(nxt, 1.0) and nxt < t_end:
                 on_breakpoint(t)
         return pd.DataFrame(rows)
+
+    def _continued_step(self, mode, val, h, a, ctrl, n_sub: int = 8):
+        """One step to the grip target ``val`` (mode 'u' um or 'F' nN) by continuation: the
+        same step (dt ``h``, activation ``a``, from the committed CE state) solved for targets
+        walking from the committed grip value to ``val`` in ``n_sub`` equal parts, each
+        solution the next one's start; only the last is committed. The solution does not depend
+        on the path (the step's equations hold only at the final target), so this changes how
+        Newton gets there, not the result."""
+        p = self.problem
+        setter = p.set_displacement if mode == "u" else p.set_force
+        v0 = p.section_displacement(self.grip) if mode == "u" else p.reaction(self.grip)
+        U = None
+        for k in range(1, n_sub):
+            setter(self.grip, v0 + (val - v0) * k / n_sub)
+            U = p.step(h, a, commit=False, rtol=ctrl.rtol, U_guess=U).U
+        setter(self.grip, val)
+        return p.step(h, a, rtol=ctrl.rtol, U_guess=U)
 
     # ------------------------------------------------------------ protocols
     def isometric(self, duration_s: float = 5.0, activation: float = 1.0,

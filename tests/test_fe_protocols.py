@@ -170,3 +170,30 @@ def test_solver_seed_when_the_solver_keeps_no_factors(monkeypatch):
     monkeypatch.setattr(sp_.problem.linear_solver, "factor", no_factors)
     assert sp_._solver_seed("F", 1e-3) is None and sp_._solver_seed("F", 1e-3) is None
     assert len(calls) == 1
+
+
+def test_a_release_newton_cannot_take_at_once_is_walked_up_by_continuation(monkeypatch):
+    """A smaller dt does not shrink a load clamp's force jump; when Newton fails on the jump
+    (here: a scripted solver that refuses any solve whose grip force target is more than 20 %
+    of P_iso away from the last target it solved), the step is solved by continuation over
+    the jump, and the result equals the trace of an unrestricted run."""
+    from fullfem.solver import ConvergenceError
+    sp = fibre_specimen(PS["fast"], diameter_um=80.0, preset="coarse")
+    ref = sp.load_clamp(0.3, duration_s=0.005)
+    P = sp.isometric_state() * sp.area_um2
+    p = sp.problem
+    eq = p.dofs.eq(sp.grip)
+    real = p.step
+    last = {"F": P}
+
+    def refusing(dt, activation=0.0, **kw):
+        target = p.dofs.f_ext[eq] if not p.dofs.is_prescribed[eq] else P
+        if abs(target - last["F"]) > 0.2 * P:
+            raise ConvergenceError("scripted: jump too large", {})
+        r = real(dt, activation, **kw)
+        last["F"] = target
+        return r
+    monkeypatch.setattr(p, "step", refusing)
+    df = sp.load_clamp(0.3, duration_s=0.005)
+    assert len(df) == len(ref)
+    np.testing.assert_allclose(df.length_L0, ref.length_L0, rtol=1e-8)

@@ -52,12 +52,14 @@ OPENBLAS_NUM_THREADS (default 1).
 
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
     ap.add_argument("--preset", choices=["quick", "paper", "paper_window"], default=None,
-                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, about 25 s on 2 "
-                         "cores with a warm numba cache (default); paper: source resolutions (cylinder "
-                         "and bundle preset 'source', 12 loads, 100 ms clamps, 5 slack steps), about "
-                         "11 min on 2 cores with MKL PARDISO (pip install .[pardiso]), 16 min without; "
+                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, the window study on "
+                         "the coarse bundle, about 30 s on 2 cores with a warm numba cache (default); "
+                         "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 100 ms "
+                         "clamps, 5 slack steps), about "
+                         "16 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
                          "paper_window: paper plus the window study's 0.3 s source-resolution bundle "
-                         "clamps (bundle_window_study.csv; quick runs it on its coarse bundle)")
+                         "clamps, roughly 30 min more (bundle_window_study.csv; quick runs it on its "
+                         "coarse bundle)")
     ap.add_argument("--config", metavar="FILE", default=None,
                     help="TOML file overriding preset values (loads, durations, meshes, fibre diameter, "
                          "parameter file, section image/table/pixel size); unknown keys are errors "

@@ -5,6 +5,11 @@
 - :mod:`homogenize.hill_fit` -- lmfit fit of the Hill hyperbola; power maximum.
 - :mod:`homogenize.tables` -- result-table schemas, CSV I/O, table comparison
   (CLI: ``python -m homogenize.compare NEW_DIR REF_DIR``).
+- :mod:`homogenize.calibrate` -- the multi-Hill surrogate (matrix in parallel) calibrated to
+  FE load-clamp traces, candidates chosen by leave-one-load-out cross-validation.
+- :mod:`homogenize.window_study` -- Hill fits per velocity window; the end of the
+  load-redistribution transient from a trace.
+- :mod:`homogenize.convergence` -- Richardson extrapolation / GCI for mesh convergence.
 """
 from .extract import (IsovelocityWindow, LoadClampWindow, NoSlackError, TraceError,  # noqa: F401
                       isometric_P0, isovelocity_tension, load_clamp_velocity,

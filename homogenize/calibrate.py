@@ -46,6 +46,8 @@ import pandas as pd
 
 from surrogate.bundle import HillBundle
 
+from .extract import window_velocity
+
 __all__ = ["CANDIDATES", "CalibrationError", "CalibrationResult", "calibrate", "calibrated_model",
            "cross_validate", "select_calibration"]
 
@@ -142,30 +144,23 @@ def _fit_data(traces, fit_start_s):
     return data
 
 
-def _model_shortening(model, p, ts, duration, dt_s):
-    d = model.load_clamp(p, duration_s=duration, dt_s=dt_s)
-    L = np.interp(ts, d["time_s"].to_numpy(float), d["length_L0"].to_numpy(float))
-    return L[0] - L, d
-
-
 def _residual(model, data, dt_s):
     out = []
     for p, ts, dL, scale, T in data:
-        dLm, _ = _model_shortening(model, p, ts, T, dt_s)
-        out.append((dLm - dL) / (scale * math.sqrt(ts.size)))
+        d = model.load_clamp(p, duration_s=T, dt_s=dt_s)
+        L = np.interp(ts, d["time_s"].to_numpy(float), d["length_L0"].to_numpy(float))
+        out.append((L[0] - L - dL) / (scale * math.sqrt(ts.size)))
     return np.concatenate(out)
-
-
-def _window_velocity(df, window):
-    t = df["time_s"].to_numpy(float)
-    L = df["length_L0"].to_numpy(float)
-    w = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
-    return float(-np.polyfit(t[w], L[w], 1)[0])
 
 
 def velocity_in_window(model: HillBundle, p: float, window, duration_s: float, dt_s: float) -> float:
     """Load-clamp velocity (L0/s) of ``model`` at load ``p``, fitted over ``window`` = (t_a, t_b) s."""
-    return _window_velocity(model.load_clamp(p, duration_s=duration_s, dt_s=dt_s), window)
+    return window_velocity(model.load_clamp(p, duration_s=duration_s, dt_s=dt_s), *window)
+
+
+def max_abs_cv_error(cv: dict) -> float:
+    """Largest |held-out velocity error| of a :func:`cross_validate` result."""
+    return max(abs(x[2]) for x in cv.values())
 
 
 def calibrate(base: HillBundle, traces: Sequence, candidate: str = "vmax+kc", *, fit_start_s: float = 0.002,
@@ -210,7 +205,7 @@ def calibrate(base: HillBundle, traces: Sequence, candidate: str = "vmax+kc", *,
             errs[float(p)] = math.nan
             continue
         T = float(df["time_s"].iloc[-1])
-        errs[float(p)] = velocity_in_window(model, p, w, T, dt_s) / _window_velocity(df, w) - 1.0
+        errs[float(p)] = velocity_in_window(model, p, w, T, dt_s) / window_velocity(df, *w) - 1.0
     r = np.asarray(res.residual)
     return CalibrationResult(candidate, tuple(names), vals, se, model, tuple(float(p) for p, _ in traces),
                              errs, float(np.sqrt(np.sum(r ** 2) / len(data))), float(res.bic),
@@ -227,7 +222,7 @@ def cross_validate(base: HillBundle, traces: Sequence, candidate: str, windows: 
         r = calibrate(base, rest, candidate, fit_start_s=fit_start_s, dt_s=dt_s, init=init)
         T = float(df["time_s"].iloc[-1])
         v = velocity_in_window(r.model, p, windows[p], T, dt_s)
-        v_fe = _window_velocity(df, windows[p])
+        v_fe = window_velocity(df, *windows[p])
         out[float(p)] = (v, v_fe, v / v_fe - 1.0, r.model)
     return out
 
@@ -253,7 +248,7 @@ def select_calibration(base: HillBundle, traces: Sequence, windows: dict, *, can
         fits[c], cvs[c] = r, cv
         rows.append({"candidate": c, "n_params": len(r.names), "rms_rel": r.rms_rel,
                      "max_abs_train_error": r.max_abs_velocity_error,
-                     "max_abs_cv_error": max(abs(x[2]) for x in cv.values()), "bic": r.bic})
+                     "max_abs_cv_error": max_abs_cv_error(cv), "bic": r.bic})
     ok = [row for row in rows if row["max_abs_train_error"] <= train_tol and row["max_abs_cv_error"] <= cv_tol]
     best = ok[0] if ok else min(rows, key=lambda row: row["max_abs_cv_error"])
     c = best["candidate"]

@@ -40,7 +40,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from .extract import _local_linear
+from .extract import _local_linear, window_velocity
 from .hill_fit import FitError, fit_hill
 
 __all__ = ["FIXED_WINDOWS_S", "redistribution_end", "window_velocity_points", "window_study"]
@@ -95,7 +95,7 @@ def window_velocity_points(traces: Sequence, window) -> tuple[np.ndarray, np.nda
         w = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
         if w.sum() < 3:
             continue
-        V.append(-np.polyfit(t[w], df["length_L0"].to_numpy(float)[w], 1)[0])
+        V.append(window_velocity(df, *window))
         P.append(float(df["stress_kPa"].to_numpy(float)[w].mean()))
     return np.array(V), np.array(P), len(V)
 

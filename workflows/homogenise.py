@@ -243,13 +243,15 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe_fv, fe_slack, fe_traces, 
             **({} if f is None else {"P0_kPa": f.P0_kPa, "P0_kPa_se": f.P0_kPa_se, "Vmax_L0_per_s": f.Vmax_L0_per_s,
                                      "Vmax_L0_per_s_se": f.Vmax_L0_per_s_se, "kc": f.kc, "kc_se": f.kc_se,
                                      "Vopt_L0_per_s": f.Vopt_L0_per_s, "Pmax_norm": f.Pmax_norm})}
+    from homogenize.calibrate import max_abs_cv_error
     for lev, (r, cvd) in calib.items():
+        cv_err = max_abs_cv_error(cvd)
         summary["levels"][lev]["calibration"] = {
             "candidate": r.candidate, **r.as_dict(), "max_abs_train_error": r.max_abs_velocity_error,
-            "max_abs_cv_error": max(abs(x[2]) for x in cvd.values())}
+            "max_abs_cv_error": cv_err}
         log.info("surrogate %s: calibrated (%s) %s; velocity error max %.2f %% (held-out %.2f %%)", lev,
                  r.candidate, ", ".join(f"{n} {v:.4f} +- {s:.1g}" for n, v, s in zip(r.names, r.values, r.stderr)),
-                 100 * r.max_abs_velocity_error, 100 * max(abs(x[2]) for x in cvd.values()))
+                 100 * r.max_abs_velocity_error, 100 * cv_err)
     for (lev, model), f in fits.items():
         log.info("fit %s/%s: P0 %.1f +- %.2g kPa, Vmax %.3f +- %.2g L0/s, k_c %.2f +- %.2g, Vopt %.3f L0/s",
                  lev, model, f.P0_kPa, f.P0_kPa_se, f.Vmax_L0_per_s, f.Vmax_L0_per_s_se, f.kc, f.kc_se,

@@ -3,12 +3,16 @@
 Run: ``python benchmarks/mesh_convergence.py [--what fibre bundle] [--presets coarse medium
 source fine] [--types fast slow] [--loads-fibre 0.05 0.1 0.3 0.5 0.7 0.9]
 [--loads-bundle 0.1 0.3 0.5 0.7 0.9] [--duration 0.05] [--window 0.02 0.05]
-[--diameter-um 80] [--fibre-mesh NAME=N_CORE,N_RING,N_AXIAL ...]
-[--bundle-mesh NAME=PIXEL_UM,N_AXIAL ...] [--out FILE] [--resume]``.
+[--diameter-um 80] [--fibre-mesh NAME=N_CORE,N_RING,N_AXIAL[,GRADING] ...]
+[--bundle-mesh NAME=PIXEL_UM,N_AXIAL[,GRADING] ...] [--out FILE] [--resume]``.
 
-``--fibre-mesh`` / ``--bundle-mesh`` add custom levels (run after the presets), e.g. the
-uniformly refined cylinder family ``--presets source fine --fibre-mesh half=2,1,8``
-(ratio 2 in every direction: (2, 1, 8) -> source (4, 2, 16) -> fine (8, 4, 32)).
+``--fibre-mesh`` / ``--bundle-mesh`` add custom levels (run after the presets; the optional
+last value is the axial grading, thickest / thinnest layer, default uniform), e.g. the
+uniformly refined cylinder family of the README table ``--presets source fine --fibre-mesh
+half=2,1,8,32 double=16,8,64,32`` (ratio 2 in every direction with the presets' grading 32:
+(2, 1, 8) -> source (4, 2, 16) -> fine (8, 4, 32) -> (16, 8, 64)). ``--volumetric
+full_integration`` runs the plain displacement hex8 instead of Q1/P0 (it converges from the
+stiff side).
 
 Source configuration: full fibre stretch |F n0| and clamped grips (the FE defaults),
 ``linear_solver='auto'``. For every mesh level (a preset of
@@ -42,8 +46,10 @@ missing ones (of an interrupted level: the isometric state again, then the missi
 the level's wall times then count only this run).
 
 Notes: the cylinder presets do not refine uniformly (coarse -> medium refines the section
-and the axis, medium -> source only the axis, source -> fine both), so the refinement
-ratios of h are not constant; the bundle's pixel grids are not nested.
+and the axis, medium -> source only the axis, source -> fine both; coarse has uniform
+layers, the others are graded), so use the family above for the fibre; the bundle presets
+medium -> source -> fine refine by about 1.4 in-plane and axially with the same grading,
+but the pixel grids are not nested.
 """
 from __future__ import annotations
 
@@ -237,10 +243,12 @@ def main(argv=None):
     ap.add_argument("--window", nargs=2, type=float, default=[0.02, 0.05], metavar=("T_A", "T_B"),
                     help="velocity window after the release, s")
     ap.add_argument("--diameter-um", type=float, default=80.0)
-    ap.add_argument("--fibre-mesh", nargs="+", default=[], metavar="NAME=NC,NR,NA",
-                    help="extra fibre levels: cylinder_mesh n_core, n_ring, n_axial")
-    ap.add_argument("--bundle-mesh", nargs="+", default=[], metavar="NAME=PIXEL,NA",
-                    help="extra bundle levels: bundle_mesh mesh_pixel_um, n_axial")
+    ap.add_argument("--fibre-mesh", nargs="+", default=[], metavar="NAME=NC,NR,NA[,G]",
+                    help="extra fibre levels: cylinder_mesh n_core, n_ring, n_axial[, axial_grading]")
+    ap.add_argument("--bundle-mesh", nargs="+", default=[], metavar="NAME=PIXEL,NA[,G]",
+                    help="extra bundle levels: bundle_mesh mesh_pixel_um, n_axial[, axial_grading]")
+    ap.add_argument("--volumetric", default="mean_dilatation", choices=["mean_dilatation", "full_integration"],
+                    help="element formulation (fullfem.problem.Problem volumetric)")
     ap.add_argument("--resume", action="store_true",
                     help="reuse completed levels of the sections being run (same loads, duration, window)")
     ap.add_argument("--out", default=str(HERE / "out" / "mesh_convergence.json"))
@@ -260,7 +268,8 @@ def main(argv=None):
     out_path = Path(a.out)
     old = json.loads(out_path.read_text()) if out_path.is_file() else {}
     doc = {"benchmark": "mesh_convergence", "python": platform.python_version(),
-           "configuration": {"fibre_stretch": DEFAULT_FIBRE_STRETCH, "grips": "clamped", "linear_solver": "auto"},
+           "configuration": {"fibre_stretch": DEFAULT_FIBRE_STRETCH, "grips": "clamped", "linear_solver": "auto",
+                             "volumetric": a.volumetric},
            "velocity": "window_velocity: least-squares slope of length_L0 over t in [t_a, t_b] after the release",
            "fibre": old.get("fibre"), "bundle": old.get("bundle")}
 
@@ -284,14 +293,17 @@ def main(argv=None):
                 and r.get("mesh_kw", meshes[r["preset"]]) == meshes[r["preset"]]}
 
     def custom(specs, keys, conv, what):
+        """NAME=V1,V2,...[,GRADING] -> {name: mesh keywords} (the grading defaults to uniform)."""
         out = {}
         for spec in specs:
             name, _, vals = spec.partition("=")
+            vals = vals.split(",")
             try:
-                v = [c(x) for c, x in zip(conv, vals.split(","), strict=True)]
+                grading = float(vals.pop()) if len(vals) == len(keys) + 1 else 1.0
+                v = [c(x) for c, x in zip(conv, vals, strict=True)]
             except ValueError:
-                ap.error(f"{what} {spec!r}: expected NAME={','.join(k.upper() for k in keys)}")
-            out[name] = dict(zip(keys, v))
+                ap.error(f"{what} {spec!r}: expected NAME={','.join(k.upper() for k in keys)}[,GRADING]")
+            out[name] = {**dict(zip(keys, v)), "axial_grading": grading}
         return out
 
     for what, known in (("fibre", CYLINDER_PRESETS), ("bundle", BUNDLE_PRESETS)):
@@ -346,8 +358,9 @@ def main(argv=None):
 
             def build(preset, f=f):
                 if preset in CYLINDER_PRESETS:
-                    return fibre_specimen(f, diameter_um=a.diameter_um, preset=preset)
-                return fibre_specimen(f, diameter_um=a.diameter_um, preset="source", **fibre_meshes[preset])
+                    return fibre_specimen(f, diameter_um=a.diameter_um, preset=preset, volumetric=a.volumetric)
+                return fibre_specimen(f, diameter_um=a.diameter_um, preset="source", volumetric=a.volumetric,
+                                      **fibre_meshes[preset])
 
             def one_d(sp, f=f):
                 return HillBundle([f], [1.0]).with_matrix(ps.matrix)
@@ -360,8 +373,8 @@ def main(argv=None):
     if "bundle" in a.what:
         def build_b(preset):
             if preset in BUNDLE_PRESETS:
-                return bundle_specimen(preset=preset)
-            return bundle_specimen(preset="source", **bundle_meshes[preset])
+                return bundle_specimen(preset=preset, volumetric=a.volumetric)
+            return bundle_specimen(preset="source", volumetric=a.volumetric, **bundle_meshes[preset])
 
         def one_d_b(sp):
             return bundle_surrogate(sp, per="type").with_matrix(ps.matrix)
@@ -372,7 +385,8 @@ def main(argv=None):
             img = {t: float(s.loc[s.fibre_type == t, "section_area_um2"].sum()) for t in sp.type_names}
             return {"area_by_type_um2": by, "area_fraction_by_type": sp.area_fraction_by_type(),
                     "section_image_area_by_type_um2": img,
-                    "mesh_pixel_um": sp.bundle_mesh.mesh_pixel_um, "n_axial": sp.bundle_mesh.n_axial}
+                    "mesh_pixel_um": sp.bundle_mesh.mesh_pixel_um, "n_axial": sp.bundle_mesh.n_axial,
+                    "axial_grading": sp.bundle_mesh.axial_grading}
 
         doc["bundle"] = {}
         run_system(doc["bundle"], "bundle", build_b, one_d_b, a.loads_bundle, old.get("bundle"), bundle_meshes,

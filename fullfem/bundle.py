@@ -41,6 +41,7 @@ from surrogate.bundle import HillBundle
 from surrogate.params import FibreParams
 
 from .bundle_mesh import BUNDLE_PRESETS, BundleMesh, bundle_mesh
+from .element import DEFAULT_VOLUMETRIC
 from .material import DEFAULT_FIBRE_STRETCH
 from .mesh import Mesh
 from .protocols import Specimen
@@ -91,7 +92,8 @@ class BundleSpecimen(Specimen):
     """
 
     def __init__(self, section: Section, bmesh: BundleMesh, matrix=None, linear_solver="auto",
-                 name="bundle", fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped"):
+                 name="bundle", fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped",
+                 volumetric: str = DEFAULT_VOLUMETRIC):
         params, set_of = parameter_sets(section)
         type_of_id = np.zeros(int(bmesh.fibre_ids.max()) + 1, np.int64)
         set_of_id = np.zeros_like(type_of_id)
@@ -102,7 +104,7 @@ class BundleSpecimen(Specimen):
                     fibre_type=type_of_id[bmesh.fibre_id], fibre_param_set=set_of_id[bmesh.fibre_id])
         super().__init__(mesh, params, fibre_of=set_of_id[bmesh.fibre_id], group_of=bmesh.fibre_id,
                          matrix=matrix, linear_solver=linear_solver, name=name,
-                         fibre_stretch=fibre_stretch, grips=grips)
+                         fibre_stretch=fibre_stretch, grips=grips, volumetric=volumetric)
         self.section = section
         self.bundle_mesh = bmesh
         self.type_names = tuple(section.types)
@@ -141,21 +143,22 @@ class BundleSpecimen(Specimen):
 
 def bundle_specimen(section: Section | None = None, preset: str = "coarse", params=None, matrix=None,
                     linear_solver: str = "auto", fibre_stretch: str = DEFAULT_FIBRE_STRETCH,
-                    grips: str = "clamped", **mesh_kw) -> BundleSpecimen:
+                    grips: str = "clamped", volumetric: str = DEFAULT_VOLUMETRIC, **mesh_kw) -> BundleSpecimen:
     """The bundle of ``section`` as a :class:`BundleSpecimen` (clamped at z = 0, rigid grip at z = L0).
 
     Parameters
     ----------
     section : segmented cross-section (default: :func:`load_synthetic_section`)
     preset : mesh resolution, a key of :data:`fullfem.bundle_mesh.BUNDLE_PRESETS`
-        (coarse 2,128 hexes; medium 8,844; source 24,500; fine 66,240)
+        (coarse 2,128 hexes; medium 8,240; source 24,500; fine 66,240)
     params : :class:`surrogate.params.ParameterSet` for the default synthetic section;
         a given section already carries its parameters (pass them to ``load_section``)
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : 'auto' | 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' (:mod:`fullfem.solver`;
         'lu_reuse' reuses factorisations across Newton iterations and steps) or a solver object
-    fibre_stretch, grips : see :class:`fullfem.protocols.Specimen` ('full' and 'clamped', the
-        source configuration, by default; 'free' grips give the homogeneous configuration)
+    fibre_stretch, grips, volumetric : see :class:`fullfem.protocols.Specimen` ('full', 'clamped'
+        and 'mean_dilatation', the source configuration, by default; 'free' grips give the
+        homogeneous configuration)
     **mesh_kw : override the preset's :func:`fullfem.bundle_mesh.bundle_mesh` arguments
         (``mesh_pixel_um``, ``n_axial``, ``length_um``, ``smooth_iterations``)
     """
@@ -171,7 +174,7 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
     mesh = preset if not mesh_kw else ", ".join(f"{k} {v:g}" for k, v in kw.items())
     return BundleSpecimen(section, bm, matrix=matrix, linear_solver=linear_solver,
                           name=f"bundle {section.n_fibres} fibres ({mesh})", fibre_stretch=fibre_stretch,
-                          grips=grips)
+                          grips=grips, volumetric=volumetric)
 
 
 def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", section: Section | None = None,

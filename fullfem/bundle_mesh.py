@@ -32,17 +32,20 @@ from fullfem.section import Section, SectionError, check_fibre_geometry
 
 #: Named resolutions of :func:`bundle_mesh` (keyword arguments). Counts for the
 #: shipped synthetic section (:func:`fullfem.section.load_synthetic_section`):
-#: coarse 2,128 hexes / 2,736 nodes; medium 8,844 / 10,387;
+#: coarse 2,128 hexes / 2,736 nodes (uniform layers, a smoke-test mesh); medium 8,240 / 9,639;
 #: source 24,500 / 27,347 (source: 24,495 elements, 25,064 nodes; a pixel mesh has
 #: relatively more boundary nodes than the source's free hex/wedge mesh);
 #: fine 66,240 / 71,709 (finer than the source, for mesh-convergence studies:
-#: ``benchmarks/mesh_convergence.py``). The pixel grids are not nested, so the
-#: staircase fibre areas change slightly (and not monotonically) between presets.
+#: ``benchmarks/mesh_convergence.py``). medium / source / fine refine in-plane and along the
+#: axis by about 1.4 each, with the layers graded towards the clamped ends (thickest /
+#: thinnest 32; source: 1.9 um end layers, 60 um in the middle), which the clamps' boundary
+#: layers need. The pixel grids are not nested, so the staircase fibre areas change slightly
+#: (and not monotonically) between presets.
 BUNDLE_PRESETS = {
     "coarse": dict(mesh_pixel_um=10.0, n_axial=8),
-    "medium": dict(mesh_pixel_um=6.0, n_axial=12),
-    "source": dict(mesh_pixel_um=5.5, n_axial=28),
-    "fine": dict(mesh_pixel_um=4.0, n_axial=40),
+    "medium": dict(mesh_pixel_um=8.0, n_axial=20, axial_grading=32.0),
+    "source": dict(mesh_pixel_um=5.5, n_axial=28, axial_grading=32.0),
+    "fine": dict(mesh_pixel_um=4.0, n_axial=40, axial_grading=32.0),
 }
 
 
@@ -68,6 +71,7 @@ class BundleMesh:
     length_um : bundle length, um
     n_axial : element layers along z (layer l holds elements l q ... (l+1) q - 1)
     mesh_labels : (rows, cols) coarsened label image, row 0 at the top (like the section)
+    axial_grading : thickest / thinnest layer (1: uniform; :func:`fullfem.meshgen.axial_layers`)
     """
 
     nodes_um: np.ndarray
@@ -83,6 +87,7 @@ class BundleMesh:
     length_um: float
     n_axial: int
     mesh_labels: np.ndarray
+    axial_grading: float = 1.0
 
     def to_mesh(self):
         """A :class:`fullfem.mesh.Mesh` with ``fibre_id`` and ``fibre_type`` cell data."""
@@ -165,7 +170,7 @@ def check_mesh_labels(section: Section, mesh_labels: np.ndarray, mesh_pixel_um: 
 
 
 def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
-                length_um: float = 500.0, smooth_iterations: int = 0) -> BundleMesh:
+                length_um: float = 500.0, smooth_iterations: int = 0, axial_grading: float = 1.0) -> BundleMesh:
     """Extrude a section into a conforming hexahedral bundle mesh.
 
     Parameters
@@ -176,6 +181,8 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
     length_um : bundle length, um (SPEC: 500)
     smooth_iterations : in-plane smoothing passes of the staircase interfaces and
         boundary (0: plain pixels; see :func:`smooth_section`)
+    axial_grading : thickest / thinnest layer, layers graded towards both (clamped) ends
+        (:func:`fullfem.meshgen.axial_layers`; 1: uniform)
 
     Returns
     -------
@@ -202,7 +209,7 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
     fid_2d = up[jj, ii].astype(np.int64)
     if smooth_iterations:
         xy = smooth_section(xy, quads, fid_2d, smooth_iterations)
-    nodes, hexes, face_z0, face_zL = extrude(xy, quads, length_um, n_axial)
+    nodes, hexes, face_z0, face_zL = extrude(xy, quads, length_um, n_axial, axial_grading)
     type_names = section.types
     type_of = np.zeros(int(section.fibre_ids.max()) + 1, dtype=np.int64)
     for fid in section.fibre_ids:
@@ -213,7 +220,8 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
         fibre_id=np.tile(fid_2d, n_axial), fibre_type=np.tile(type_of[fid_2d], n_axial),
         type_names=type_names, face_z0=face_z0, face_zL=face_zL,
         fibre_ids=section.fibre_ids.copy(), fibre_area_um2=areas[section.fibre_ids],
-        mesh_pixel_um=h, length_um=float(length_um), n_axial=int(n_axial), mesh_labels=mesh_labels)
+        mesh_pixel_um=h, length_um=float(length_um), n_axial=int(n_axial), mesh_labels=mesh_labels,
+        axial_grading=float(axial_grading))
 
 
 def quad_areas(xy: np.ndarray, quads: np.ndarray) -> np.ndarray:

@@ -25,6 +25,10 @@ from surrogate.hill import ce_update
 
 from .material import fibre_stretch, fibre_stretch_full, gauss_energy_derivs, vol_energy_derivs
 
+# volumetric treatment of the element (``vol_mode`` of the kernels)
+VOLUMETRIC = {"mean_dilatation": 0, "full_integration": 1}
+DEFAULT_VOLUMETRIC = "mean_dilatation"
+
 # columns of the per-Gauss-point output array gp_out (m, 8, N_GP_OUT)
 GP_J, GP_LF, GP_PFIB = 0, 1, 2
 N_GP_OUT = 3
@@ -52,7 +56,7 @@ def _inv3(a, out):
 
 @njit(cache=True)
 def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_K,
-                fe, Ke, lm_new, gp_out):
+                fe, Ke, lm_new, gp_out, vol_mode=0):
     """Residual ``fe`` (24), tangent ``Ke`` (24,24) if ``want_K``, trial CE state of one element.
 
     Parameters
@@ -64,6 +68,9 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         stretch sqrt(n0.C~n0) (SPEC), 2 full stretch sqrt(n0.C n0)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
+    vol_mode : 0 Q1/P0 mean dilatation, U(theta_e) (default); 1 full integration,
+        U(J) at every Gauss point (the plain displacement element: no pressure modes, locks
+        as k_mv / mu grows)
 
     Returns
     -------
@@ -111,7 +118,10 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     if status != 0 or v <= 0.0:
         return 1, v / V
     theta = v / V
-    _, dU, d2U = vol_energy_derivs(law, mp, theta)
+    dU = 0.0
+    d2U = 0.0
+    if vol_mode == 0:
+        _, dU, d2U = vol_energy_derivs(law, mp, theta)
 
     g = np.empty(4)
     H = np.empty((4, 4))
@@ -148,7 +158,12 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         g[:] = 0.0
         H[:, :] = 0.0
         gauss_energy_derivs(law, mp, I1, I2, detF, g, H, sg, sh)
-        g[2] += dU
+        if vol_mode == 0:
+            g[2] += dU
+        else:
+            _, dUq, d2Uq = vol_energy_derivs(law, mp, detF)
+            g[2] += dUq
+            H[2, 2] += d2Uq
         pf = 0.0
         lf = 1.0
         if has_fib:
@@ -222,11 +237,12 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
                     for k in range(3):
                         Ke[3 * a + i, 3 * b + k] += (T[a, i, k, 0] * dN[q, b, 0] + T[a, i, k, 1] * dN[q, b, 1]
                                                      + T[a, i, k, 2] * dN[q, b, 2])
-    if want_K:
+    if want_K and vol_mode == 0:
         c = d2U / V
         for r in range(24):
             for s_ in range(r // 3 * 3, 24):
                 Ke[r, s_] += c * G[r] * G[s_]
+    if want_K:
         for a in range(8):                 # mirror the upper block triangle
             for b in range(a + 1, 8):
                 for i in range(3):
@@ -237,12 +253,13 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
 
 @njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
-                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1):
+                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0):
     """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e].
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
     fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
-    fib_mode 1: isochoric fibre stretch (SPEC), 2: full stretch.
+    fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
+    vol_mode 0: Q1/P0 mean dilatation, 1: full integration (see :func:`element_one`).
     """
     for e in prange(e0, e1):
         xe = np.empty((8, 3))
@@ -258,6 +275,6 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
         st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, fib_mode if f >= 0 else 0,
                              n0[e], act[e],
                              lm_old[e], dt, want_K, fe[e], Ke[e - e0] if want_K else Ke[0],
-                             lm_new[e], gp_out[e])
+                             lm_new[e], gp_out[e], vol_mode)
         status[e] = st
         theta[e] = th

@@ -3,7 +3,8 @@
 The cross-section is an O-grid ("butterfly"): a central square block of
 ``n_core x n_core`` quads surrounded by ``n_ring`` rings of ``4 n_core`` quads
 each, mapped onto the circle. There are no degenerate or wedge elements. The
-cross-section is extruded along z in ``n_axial`` layers.
+cross-section is extruded along z in ``n_axial`` layers, uniform or graded towards both
+ends (``axial_grading``, :func:`axial_layers`).
 
 Conventions (shared with :mod:`fullfem.mesh`): nodes are an ``(n, 3)`` float64
 array in um, hexahedra an ``(m, 8)`` int64 array in VTK_HEXAHEDRON order (nodes
@@ -26,12 +27,16 @@ from typing import NamedTuple
 import numpy as np
 
 #: Named resolutions of :func:`cylinder_mesh` (keyword arguments).
-#: 'source' gives 768 hexahedra and 969 nodes (source: 769 and 1025).
+#: 'source' gives 768 hexahedra and 969 nodes (source: 769 and 1025). Above 'coarse' (a
+#: smoke-test mesh) the layers are graded towards the clamped ends, thickest / thinnest
+#: layer 32 (source: 3.1 um end layers, 99.5 um in the middle): the clamps put a boundary
+#: layer at each end that uniform layers do not resolve (the light-load velocity of the
+#: uniform 16-layer fibre is 2 % off; README "Mesh convergence").
 CYLINDER_PRESETS = {
-    "coarse": dict(n_core=2, n_ring=1, n_axial=4),     # 48 hexes, 85 nodes
-    "medium": dict(n_core=4, n_ring=2, n_axial=8),     # 384 hexes, 513 nodes
-    "source": dict(n_core=4, n_ring=2, n_axial=16),    # 768 hexes, 969 nodes
-    "fine": dict(n_core=8, n_ring=4, n_axial=32),      # 6144 hexes, 6897 nodes
+    "coarse": dict(n_core=2, n_ring=1, n_axial=4),                       # 48 hexes, 85 nodes
+    "medium": dict(n_core=4, n_ring=2, n_axial=8, axial_grading=32.0),   # 384 hexes, 513 nodes
+    "source": dict(n_core=4, n_ring=2, n_axial=16, axial_grading=32.0),  # 768 hexes, 969 nodes
+    "fine": dict(n_core=8, n_ring=4, n_axial=32, axial_grading=32.0),    # 6144 hexes, 6897 nodes
 }
 
 #: Half-width of the core square as a fraction of the radius (< 1/sqrt(2)).
@@ -118,7 +123,38 @@ def ogrid_section(radius_um: float, n_core: int, n_ring: int):
     return xy, np.vstack([q_core, q_ring]).astype(np.int64)
 
 
-def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int):
+def axial_layers(length_um: float, n_axial: int, grading: float = 1.0) -> np.ndarray:
+    """Node z-coordinates (n_axial + 1) of layers graded symmetrically towards both ends, um.
+
+    Layer thicknesses grow geometrically from each end to the middle; ``grading`` is the
+    ratio of the thickest (middle) to the thinnest (end) layer (1: uniform). The clamped
+    ends of a specimen carry a boundary layer that needs thin layers; the middle does not.
+
+    Examples
+    --------
+    >>> axial_layers(10.0, 4).tolist()
+    [0.0, 2.5, 5.0, 7.5, 10.0]
+    >>> z = axial_layers(500.0, 6, grading=4.0)
+    >>> np.diff(z).round(3).tolist()
+    [23.81, 47.619, 95.238, 95.238, 47.619, 23.81]
+    """
+    _check_int("n_axial", n_axial)
+    if not length_um > 0:
+        raise ValueError(f"length_um = {length_um} must be > 0")
+    if not (np.isfinite(grading) and grading >= 1.0):
+        raise ValueError(f"axial_grading = {grading!r} must be a finite number >= 1 (1: uniform layers)")
+    half = (n_axial + 1) // 2
+    k = np.minimum(np.arange(n_axial), n_axial - 1 - np.arange(n_axial))
+    r = grading ** (1.0 / (half - 1)) if half > 1 else 1.0
+    h = r ** k.astype(float)
+    z = np.concatenate([[0.0], np.cumsum(h)])
+    z *= float(length_um) / z[-1]
+    z[-1] = float(length_um)
+    return z
+
+
+def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int,
+            axial_grading: float = 1.0):
     """Extrude a counter-clockwise 2D quad mesh along z into hexahedra.
 
     Parameters
@@ -127,6 +163,8 @@ def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int
     quads : (q, 4) counter-clockwise quads
     length_um : extrusion length, um, > 0
     n_axial : number of element layers, >= 1
+    axial_grading : thickest / thinnest layer, layers graded towards both ends
+        (:func:`axial_layers`; default 1: uniform)
 
     Returns
     -------
@@ -143,13 +181,10 @@ def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int
     >>> f0.tolist(), fL.tolist()
     ([0, 1, 2, 3], [8, 9, 10, 11])
     """
-    _check_int("n_axial", n_axial)
-    if not length_um > 0:
-        raise ValueError(f"length_um = {length_um} must be > 0")
+    z = axial_layers(length_um, n_axial, axial_grading)
     xy_um = np.asarray(xy_um, dtype=float)
     quads = np.asarray(quads, dtype=np.int64)
     p = xy_um.shape[0]
-    z = np.linspace(0.0, float(length_um), n_axial + 1)
     nodes = np.empty(((n_axial + 1) * p, 3))
     nodes[:, :2] = np.tile(xy_um, (n_axial + 1, 1))
     nodes[:, 2] = np.repeat(z, p)
@@ -161,7 +196,7 @@ def extrude(xy_um: np.ndarray, quads: np.ndarray, length_um: float, n_axial: int
 
 
 def cylinder_mesh(diameter_um: float, length_um: float = 500.0, n_core: int = 4,
-                  n_ring: int = 2, n_axial: int = 16) -> CylinderMesh:
+                  n_ring: int = 2, n_axial: int = 16, axial_grading: float = 1.0) -> CylinderMesh:
     """Hexahedral O-grid mesh of a straight cylinder along z.
 
     Parameters
@@ -171,6 +206,7 @@ def cylinder_mesh(diameter_um: float, length_um: float = 500.0, n_core: int = 4,
     n_core : quads along each side of the central square block
     n_ring : rings of quads between the block and the circle
     n_axial : element layers along z
+    axial_grading : thickest / thinnest layer, graded towards both ends (:func:`axial_layers`)
 
     Returns
     -------
@@ -189,7 +225,7 @@ def cylinder_mesh(diameter_um: float, length_um: float = 500.0, n_core: int = 4,
     if not diameter_um > 0:
         raise ValueError(f"diameter_um = {diameter_um} must be > 0")
     xy, quads = ogrid_section(0.5 * float(diameter_um), n_core, n_ring)
-    return CylinderMesh(*extrude(xy, quads, length_um, n_axial))
+    return CylinderMesh(*extrude(xy, quads, length_um, n_axial, axial_grading))
 
 
 def hex_jacobian_dets(nodes: np.ndarray, hexes: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:

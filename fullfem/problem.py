@@ -36,7 +36,7 @@ import numpy as np
 
 from .assembly import SparsityPattern, scatter_matrix, scatter_vector
 from .dofs import DofMap, RigidSection
-from .element import N_GP_OUT, element_loop
+from .element import DEFAULT_VOLUMETRIC, N_GP_OUT, VOLUMETRIC, element_loop
 from .material import DEFAULT_FIBRE_STRETCH, FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
 from .mesh import DN_GAUSS, Mesh
 from .solver import ConvergenceError, NearNull, NewtonRecord, make_linear_solver, newton, rigid_body_modes
@@ -100,17 +100,24 @@ class Problem:
     chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
     fibre_stretch : 'full' (SPEC section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
         coupled fibres) or 'isochoric' (sqrt(n0.C~n0), see :mod:`fullfem.material`)
+    volumetric : 'mean_dilatation' (Q1/P0, Simo-Taylor-Pister; default, like FEBio's three-field
+        hex8 and Abaqus C3D8H) or 'full_integration' (U(J) at the 8 Gauss points: the plain
+        displacement hex8, free of the Q1/P0 pressure modes but stiffer, it locks as k_mv/mu grows)
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
                  fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096,
-                 fibre_stretch=DEFAULT_FIBRE_STRETCH):
+                 fibre_stretch=DEFAULT_FIBRE_STRETCH, volumetric=DEFAULT_VOLUMETRIC):
         self.mesh = mesh
         m = mesh.n_elements
         if fibre_stretch not in FIBRE_STRETCH:
             raise ProblemError(f"fibre_stretch = {fibre_stretch!r}: choose one of {sorted(FIBRE_STRETCH)}")
         self.fibre_stretch = fibre_stretch
         self._fib_mode = FIBRE_STRETCH[fibre_stretch]
+        if volumetric not in VOLUMETRIC:
+            raise ProblemError(f"volumetric = {volumetric!r}: choose one of {sorted(VOLUMETRIC)}")
+        self.volumetric = volumetric
+        self._vol_mode = VOLUMETRIC[volumetric]
         if dofmap.n_nodes != mesh.n_nodes:
             raise ProblemError(f"dof map is for {dofmap.n_nodes} nodes, mesh has {mesh.n_nodes}")
         dofmap.finalize()
@@ -232,7 +239,7 @@ class Problem:
             element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
                          self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
                          self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial,
-                         self._fib_mode)
+                         self._fib_mode, self._vol_mode)
             if want_K:
                 scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)

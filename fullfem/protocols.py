@@ -34,6 +34,7 @@ from surrogate import hill
 from surrogate.params import FibreParams
 
 from .dofs import DofMap
+from .element import DEFAULT_VOLUMETRIC
 from .material import DEFAULT_FIBRE_STRETCH
 from .mesh import Mesh
 from .problem import Problem
@@ -89,6 +90,7 @@ class Specimen:
     matrix : matrix :class:`fullfem.material.Material` (default SPEC law)
     linear_solver : see :mod:`fullfem.solver`
     fibre_stretch : 'full' (SPEC section 3, |F n0|, default) or 'isochoric' (see :mod:`fullfem.material`)
+    volumetric : 'mean_dilatation' (Q1/P0, default) or 'full_integration' (see :class:`fullfem.problem.Problem`)
     grips : 'clamped' (default, as in the source: lateral motion fixed at both end
         sections) or 'free' (lateral motion free at both ends, only the rigid-body
         modes removed: a prismatic body then deforms homogeneously, which isolates the
@@ -97,7 +99,8 @@ class Specimen:
 
     def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,
                  group_of=None, matrix=None, linear_solver: str = "auto", name: str = "specimen",
-                 fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped"):
+                 fibre_stretch: str = DEFAULT_FIBRE_STRETCH, grips: str = "clamped",
+                 volumetric: str = DEFAULT_VOLUMETRIC):
         if isinstance(fibre_params, FibreParams):
             fibre_params = [fibre_params]
         self.fibre_params = list(fibre_params)
@@ -125,7 +128,7 @@ class Specimen:
             fibre_of = mesh.cell_data.get("fibre_type", 0)
         self.problem = Problem(mesh, bc, matrix=matrix, fibre_params=self.fibre_params,
                                fibre_of=fibre_of, linear_solver=linear_solver,
-                               fibre_stretch=fibre_stretch)
+                               fibre_stretch=fibre_stretch, volumetric=volumetric)
         vol = mesh.element_volumes()
         self.area_um2 = float(vol.sum() / self.L0_um)
         g = mesh.cell_data.get("fibre_id") if group_of is None else group_of
@@ -502,11 +505,11 @@ def _axis_nodes(xyz):
 
 def fibre_specimen(fibre: FibreParams, diameter_um: float = 80.0, preset: str = "medium",
                    matrix=None, linear_solver: str = "auto", fibre_stretch: str = DEFAULT_FIBRE_STRETCH,
-                   grips: str = "clamped", **mesh_kw) -> Specimen:
+                   grips: str = "clamped", volumetric: str = DEFAULT_VOLUMETRIC, **mesh_kw) -> Specimen:
     """A single straight fibre (O-grid cylinder, L0 = 500 um) as a :class:`Specimen`."""
     from .meshgen import CYLINDER_PRESETS, cylinder_mesh
     kw = {**CYLINDER_PRESETS[preset], **mesh_kw}
     cm = cylinder_mesh(diameter_um, **kw)
     return Specimen(cm.to_mesh(), [fibre], fibre_of=0, matrix=matrix, linear_solver=linear_solver,
                     name=f"{fibre.name} fibre d={diameter_um:g}um {preset}", fibre_stretch=fibre_stretch,
-                    grips=grips)
+                    grips=grips, volumetric=volumetric)

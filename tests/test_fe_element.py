@@ -18,13 +18,13 @@ def one_element(seed=0):
     return X, m.hexes
 
 
-def run(X, conn, u, mat, fibre, act, dt, lm, n0, want_K=True):
+def run(X, conn, u, mat, fibre, act, dt, lm, n0, want_K=True, vol_mode=0):
     fe, Ke = np.zeros((1, 24)), np.zeros((1, 24, 24))
     lmn, gp = np.zeros((1, 8)), np.zeros((1, 8, 3))
     st, th = np.zeros(1, np.int64), np.zeros(1)
     element_loop(X, conn, u, DN_GAUSS, 0, 1, np.zeros(1, np.int64), np.array([mat.law]), mat.params[None],
                  np.array([0 if fibre else -1]), FP[None], n0[None], np.array([act]), lm, dt, want_K,
-                 fe, Ke, lmn, gp, st, th)
+                 fe, Ke, lmn, gp, st, th, 1, vol_mode)
     assert st[0] == 0
     return fe[0].copy(), Ke[0].copy(), lmn[0].copy(), gp[0].copy()
 
@@ -45,10 +45,11 @@ MATERIALS = {"spec": spec_matrix(), "mooney-rivlin": mooney_rivlin(1.25, 0.4, 10
              "neo-hookean": neo_hookean(2.5, 1000.0 - 5.0 / 3.0)}
 
 
+@pytest.mark.parametrize("vol_mode", [0, 1], ids=["mean_dilatation", "full_integration"])
 @pytest.mark.parametrize("law", sorted(MATERIALS))
 @pytest.mark.parametrize("fibre, act, dt", [(False, 0.0, 1.0), (True, 0.0, 1.0),
                                             (True, 1.0, 1e-4), (True, 1.0, 1.0)])
-def test_tangent_matches_central_differences(law, fibre, act, dt):
+def test_tangent_matches_central_differences(law, fibre, act, dt, vol_mode):
     X, conn = one_element()
     rng = np.random.default_rng(1)
     u = rng.uniform(-0.4, 0.4, X.shape)
@@ -56,11 +57,11 @@ def test_tangent_matches_central_differences(law, fibre, act, dt):
     n0 = np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
     lm = np.full((1, 8), isometric_equilibrium(FP)[0])
     mat = MATERIALS[law]
-    fe, Ke, lmn, gp = run(X, conn, u, mat, fibre, act, dt, lm, n0)
+    fe, Ke, lmn, gp = run(X, conn, u, mat, fibre, act, dt, lm, n0, vol_mode=vol_mode)
     if fibre and act > 0:
         assert (gp[:, 2] > 50.0).all()                           # active stress present
         assert not np.allclose(lmn, lm[0])                       # trial CE state moved
-    Kfd = fd_tangent(lambda v: run(X, conn, v, mat, fibre, act, dt, lm, n0, False)[0], u, conn)
+    Kfd = fd_tangent(lambda v: run(X, conn, v, mat, fibre, act, dt, lm, n0, False, vol_mode)[0], u, conn)
     scale = np.abs(Ke).max()
     assert np.abs(Ke - Kfd).max() <= 1e-6 * scale
     assert np.abs(Ke - Ke.T).max() <= 1e-12 * scale
@@ -106,3 +107,26 @@ def test_full_fibre_stretch_tangent_matches_central_differences(act, dt):
     Kfd = fd_tangent(lambda v: run2(v, False)[0], u, conn)
     assert np.abs(Kfd - Ke).max() <= 1e-6 * np.abs(Ke).max()
     assert np.abs(Ke - Ke.T).max() <= 1e-10 * np.abs(Ke).max()
+
+
+def test_volumetric_formulations_agree_on_affine_and_differ_on_distorted_fields():
+    """Full integration (U(J) at every Gauss point) and Q1/P0 (U(theta_e)) coincide when J is
+    constant over the element (affine displacement of an undistorted box) and differ otherwise."""
+    m = block_mesh(10.0, 12.0, 15.0, 1, 1, 1)
+    X, conn = m.nodes, m.hexes
+    Fm = np.array([[1.02, 0.01, 0.0], [0.0, 0.97, 0.02], [0.01, 0.0, 1.05]])
+    u = X @ (Fm - np.eye(3)).T
+    n0 = np.array([0.0, 0.0, 1.0])
+    lm = np.ones((1, 8))
+    mat = spec_matrix()
+    f0, K0 = run(X, conn, u, mat, True, 0.0, 1.0, lm, n0)[:2]
+    f1, K1 = run(X, conn, u, mat, True, 0.0, 1.0, lm, n0, vol_mode=1)[:2]
+    np.testing.assert_allclose(f1, f0, rtol=1e-10, atol=1e-10 * np.abs(f0).max())
+    assert np.abs(f0).max() > 1.0
+    # the tangents differ even here: Q1/P0 constrains only the element's mean dilatation
+    assert np.abs(K1 - K0).max() > 1e-3 * np.abs(K0).max()
+    rng = np.random.default_rng(5)
+    u2 = u + rng.uniform(-0.3, 0.3, X.shape)
+    g0 = run(X, conn, u2, mat, True, 0.0, 1.0, lm, n0)[0]
+    g1 = run(X, conn, u2, mat, True, 0.0, 1.0, lm, n0, vol_mode=1)[0]
+    assert np.abs(g1 - g0).max() > 1e-3 * np.abs(g0).max()

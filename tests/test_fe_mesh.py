@@ -61,3 +61,22 @@ def test_unused_nodes_and_cell_data_checks():
         Mesh(m.nodes, m.hexes, fibre_id=[0.5])
     with pytest.raises(MeshError, match="nx"):
         block_mesh(1, 1, 1, 0, 1, 1)
+
+
+def test_axial_layers_graded_towards_both_ends():
+    from fullfem.meshgen import axial_layers, cylinder_mesh
+    for n, g in [(1, 1.0), (2, 8.0), (7, 5.0), (16, 32.0), (28, 32.0)]:
+        z = axial_layers(500.0, n, g)
+        h = np.diff(z)
+        assert z[0] == 0.0 and z[-1] == 500.0 and (h > 0).all()
+        np.testing.assert_allclose(h, h[::-1], rtol=1e-12)                 # symmetric
+        half = h[: (n + 1) // 2]
+        assert (np.diff(half) >= -1e-12).all()                              # thickening to the middle
+        if n >= 3:
+            assert h.max() / h.min() == pytest.approx(g, rel=1e-12)
+    np.testing.assert_allclose(axial_layers(500.0, 16), np.linspace(0.0, 500.0, 17), rtol=1e-15)
+    with pytest.raises(ValueError, match="axial_grading = 0.5 must be"):
+        axial_layers(500.0, 8, 0.5)
+    m = cylinder_mesh(80.0, n_core=2, n_ring=1, n_axial=8, axial_grading=16.0)
+    zs = np.unique(m.nodes_um[:, 2])
+    np.testing.assert_allclose(zs, axial_layers(500.0, 8, 16.0))

@@ -22,8 +22,9 @@ def distorted_cube(n=3, amp=0.12, seed=0):
     return Mesh(x, m.hexes), inner
 
 
+@pytest.mark.parametrize("volumetric", ["mean_dilatation", "full_integration"])
 @pytest.mark.parametrize("material", ["spec+fibre", "spec+fibre-isochoric", "neo-hookean"])
-def test_patch_test_affine_field_is_exact(material):
+def test_patch_test_affine_field_is_exact(material, volumetric):
     mesh, inner = distorted_cube()
     H = np.array([[0.04, 0.01, -0.02], [0.0, -0.03, 0.015], [0.02, 0.01, 0.08]])
     x = mesh.nodes
@@ -34,7 +35,7 @@ def test_patch_test_affine_field_is_exact(material):
     stretch = "isochoric" if material.endswith("isochoric") else "full"
     kw = (dict(matrix=spec_matrix(), fibre_params=[FAST], n0=n0, fibre_stretch=stretch)
           if material.startswith("spec+fibre") else dict(matrix=neo_hookean(2.5, 100.0)))
-    prob = Problem(mesh, bc, linear_solver="superlu", **kw)
+    prob = Problem(mesh, bc, linear_solver="superlu", volumetric=volumetric, **kw)
     prob.step(dt=1.0, activation=0.0, rtol=1e-12)
     u = prob.node_displacements()
     np.testing.assert_allclose(u[inner], x[inner] @ H.T, atol=1e-10)
@@ -80,7 +81,8 @@ def uniaxial_closed_form(lam, mp=PS.matrix, fib=FAST, pfib=None, stretch="full")
     return stresses(lt)[2], lt
 
 
-def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu", stretch="full"):
+def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu", stretch="full",
+                     volumetric="mean_dilatation"):
     mesh = block_mesh(*size, *n)
     bc = DofMap(mesh.n_nodes)
     bc.fix(mesh.nodes_where(0, 0.0), 0)          # symmetry planes: lateral faces free
@@ -88,13 +90,14 @@ def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu", str
     bc.fix(mesh.nodes_where(2, 0.0), 2)
     grip = bc.rigid_section(mesh.nodes_where(2, size[2]), axis=2, fix_lateral=False)
     prob = Problem(mesh, bc, matrix=spec_matrix(PS.matrix), fibre_params=[FAST], linear_solver=solver,
-                   fibre_stretch=stretch)
+                   fibre_stretch=stretch, volumetric=volumetric)
     return mesh, prob, grip
 
 
-@pytest.mark.parametrize("stretch", ["full", "isochoric"])
-def test_uniaxial_passive_stretch_matches_closed_form(stretch):
-    mesh, prob, grip = uniaxial_problem(stretch=stretch)
+@pytest.mark.parametrize("stretch, volumetric", [("full", "mean_dilatation"), ("isochoric", "mean_dilatation"),
+                                                 ("full", "full_integration")])
+def test_uniaxial_passive_stretch_matches_closed_form(stretch, volumetric):
+    mesh, prob, grip = uniaxial_problem(stretch=stretch, volumetric=volumetric)
     L, A = 40.0, 400.0
     for lam in (1.05, 1.1, 1.15):
         prob.set_displacement(grip, (lam - 1) * L)
@@ -199,6 +202,8 @@ def test_solver_errors_and_linear_solvers_agree():
     assert prob2.section_displacement(grip2) == pytest.approx(2.0)   # committed state kept
     with pytest.raises(ProblemError, match="activation"):
         prob2.step(dt=1.0, activation=2.0)
+    with pytest.raises(ProblemError, match="volumetric = 'q1p1'"):
+        uniaxial_problem(volumetric="q1p1")
 
 
 def test_dof_map_errors():

@@ -42,7 +42,7 @@ def test_preset_counts(synthetic, coarse):
     assert abs(len(src.hexes) / 24495 - 1) < 0.01
     assert abs(len(src.nodes_um) / 25064 - 1) < 0.1
     med = bundle_mesh(synthetic, **BUNDLE_PRESETS["medium"])
-    assert (len(med.hexes), len(med.nodes_um)) == (8844, 10387)
+    assert (len(med.hexes), len(med.nodes_um)) == (8240, 9639)
 
 
 def test_conforming_no_duplicates(coarse):

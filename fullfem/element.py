@@ -29,6 +29,9 @@ from .material import fibre_stretch, fibre_stretch_full, gauss_energy_derivs, vo
 VOLUMETRIC = {"mean_dilatation": 0, "full_integration": 1}
 DEFAULT_VOLUMETRIC = "mean_dilatation"
 
+# elements per parallel task of element_loop (its work arrays are allocated once per task)
+ELEMENT_BLOCK = 32
+
 # columns of the per-Gauss-point output array gp_out (m, 8, N_GP_OUT)
 GP_J, GP_LF, GP_PFIB = 0, 1, 2
 N_GP_OUT = 3
@@ -55,8 +58,17 @@ def _inv3(a, out):
 
 
 @njit(cache=True)
+def element_scratch():
+    """Work arrays of :func:`element_one` (allocated once per thread, not per element)."""
+    return (np.empty((8, 8, 3)), np.empty((8, 3, 3)), np.empty(8), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty((3, 3)), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)),
+            np.empty((4, 3, 3)), np.empty((4, 3, 3)), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty((3, 3, 3, 3)), np.empty((8, 3, 3, 3)), np.empty(24), np.empty(3))
+
+
+@njit(cache=True)
 def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_K,
-                fe, Ke, lm_new, gp_out, vol_mode=0):
+                fe, Ke, lm_new, gp_out, vol_mode=0, work=None):
     """Residual ``fe`` (24), tangent ``Ke`` (24,24) if ``want_K``, trial CE state of one element.
 
     Parameters
@@ -68,21 +80,21 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         stretch sqrt(n0.C~n0) (SPEC), 2 full stretch sqrt(n0.C n0)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
+    lm_new : (8) out: trial CE stretch; on entry the previous trial (the starting guess of the
+        CE update, which changes its iteration count, not its result)
     vol_mode : 0 Q1/P0 mean dilatation, U(theta_e) (default); 1 full integration,
         U(J) at every Gauss point (the plain displacement element: no pressure modes, locks
         as k_mv / mu grows)
+    work : :func:`element_scratch` arrays (None: allocated here)
 
     Returns
     -------
     status : 0 ok, 1 J <= 0 at a Gauss point or theta <= 0, 2 CE update failed
     theta : element dilatation v_e / V_e
     """
-    dN = np.empty((8, 8, 3))
-    F = np.empty((8, 3, 3))
-    wq = np.empty(8)
-    jac = np.empty((3, 3))
-    ijac = np.empty((3, 3))
-    Fi = np.empty((3, 3))
+    if work is None:
+        work = element_scratch()
+    dN, F, wq, jac, ijac, Fi, g, H, sg, sh, D, E, C, P, A, T, G, fn = work
     status = 0
     # pass 1: reference gradients, F, element volumes
     V = 0.0
@@ -123,18 +135,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     if vol_mode == 0:
         _, dU, d2U = vol_energy_derivs(law, mp, theta)
 
-    g = np.empty(4)
-    H = np.empty((4, 4))
-    sg = np.empty(4)
-    sh = np.empty((4, 4))
-    D = np.empty((4, 3, 3))
-    E = np.empty((4, 3, 3))
-    C = np.empty((3, 3))
-    P = np.empty((3, 3))
-    A = np.empty((3, 3, 3, 3))
-    T = np.empty((8, 3, 3, 3))
-    G = np.zeros(24)
-    fn = np.empty(3)
+    G[:] = 0.0
     for q in range(8):
         Fq = F[q]
         detF = _inv3(Fq, Fi)
@@ -168,7 +169,8 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         lf = 1.0
         if has_fib:
             lf = fibre_stretch(detF, I4, sg, sh) if has_fib == 1 else fibre_stretch_full(I4, sg, sh)
-            lmn, pf, dpf, it = ce_update(lf, lm_old[q], dt, act, fp)
+            # lm_new holds the last trial state (this step's previous Newton iterate): a close guess
+            lmn, pf, dpf, it = ce_update(lf, lm_old[q], dt, act, fp, lm_new[q])
             if it < 0:
                 status = 2
             lm_new[q] = lmn
@@ -209,22 +211,23 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
                     E[b, i, J] = H[0, b] * D[0, i, J] + H[1, b] * D[1, i, J] + H[2, b] * D[2, i, J] + H[3, b] * D[3, i, J]
         g0, g1, g2, g3 = g[0], g[1], g[2], g[3]
         ij = 1.0 / detF
-        for i in range(3):
-            for J in range(3):
-                for k in range(3):
-                    dik = 1.0 if i == k else 0.0
-                    for L in range(3):
-                        dJL = 1.0 if J == L else 0.0
-                        s = (E[0, i, J] * D[0, k, L] + E[1, i, J] * D[1, k, L]
-                             + E[2, i, J] * D[2, k, L] + E[3, i, J] * D[3, k, L])
-                        s += 2.0 * g0 * dik * dJL
-                        if g1 != 0.0:
-                            s += 2.0 * g1 * (2.0 * Fq[k, L] * Fq[i, J] + I1 * dik * dJL - dik * C[J, L]
-                                             - Fq[i, L] * Fq[k, J]
-                                             - dJL * (Fq[i, 0] * Fq[k, 0] + Fq[i, 1] * Fq[k, 1] + Fq[i, 2] * Fq[k, 2]))
-                        s += g2 * ij * (D[2, i, J] * D[2, k, L] - D[2, i, L] * D[2, k, J])
-                        s += 2.0 * g3 * dik * n0[J] * n0[L]
-                        A[i, J, k, L] = s
+        for iJ in range(9):                 # A has major symmetry: A[i,J,k,L] = A[k,L,i,J]
+            i, J = iJ // 3, iJ % 3
+            for kL in range(iJ, 9):
+                k, L = kL // 3, kL % 3
+                dik = 1.0 if i == k else 0.0
+                dJL = 1.0 if J == L else 0.0
+                s = (E[0, i, J] * D[0, k, L] + E[1, i, J] * D[1, k, L]
+                     + E[2, i, J] * D[2, k, L] + E[3, i, J] * D[3, k, L])
+                s += 2.0 * g0 * dik * dJL
+                if g1 != 0.0:
+                    s += 2.0 * g1 * (2.0 * Fq[k, L] * Fq[i, J] + I1 * dik * dJL - dik * C[J, L]
+                                     - Fq[i, L] * Fq[k, J]
+                                     - dJL * (Fq[i, 0] * Fq[k, 0] + Fq[i, 1] * Fq[k, 1] + Fq[i, 2] * Fq[k, 2]))
+                s += g2 * ij * (D[2, i, J] * D[2, k, L] - D[2, i, L] * D[2, k, J])
+                s += 2.0 * g3 * dik * n0[J] * n0[L]
+                A[i, J, k, L] = s
+                A[k, L, i, J] = s
         for a in range(8):
             for i in range(3):
                 for k in range(3):
@@ -261,20 +264,23 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
     vol_mode 0: Q1/P0 mean dilatation, 1: full integration (see :func:`element_one`).
     """
-    for e in prange(e0, e1):
+    n_blocks = (e1 - e0 + ELEMENT_BLOCK - 1) // ELEMENT_BLOCK
+    for blk in prange(n_blocks):
+        work = element_scratch()             # per block of elements, not per element
         xe = np.empty((8, 3))
         ue = np.empty((8, 3))
-        for a in range(8):
-            nd = conn[e, a]
-            for i in range(3):
-                xe[a, i] = X[nd, i]
-                ue[a, i] = u[nd, i]
-        f = fib_of[e]
-        fpe = fib_par[max(f, 0)]
-        mi = mat_of[e]
-        st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, fib_mode if f >= 0 else 0,
-                             n0[e], act[e],
-                             lm_old[e], dt, want_K, fe[e], Ke[e - e0] if want_K else Ke[0],
-                             lm_new[e], gp_out[e], vol_mode)
-        status[e] = st
-        theta[e] = th
+        for e in range(e0 + blk * ELEMENT_BLOCK, min(e0 + (blk + 1) * ELEMENT_BLOCK, e1)):
+            for a in range(8):
+                nd = conn[e, a]
+                for i in range(3):
+                    xe[a, i] = X[nd, i]
+                    ue[a, i] = u[nd, i]
+            f = fib_of[e]
+            fpe = fib_par[max(f, 0)]
+            mi = mat_of[e]
+            st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, fib_mode if f >= 0 else 0,
+                                 n0[e], act[e],
+                                 lm_old[e], dt, want_K, fe[e], Ke[e - e0] if want_K else Ke[0],
+                                 lm_new[e], gp_out[e], vol_mode, work)
+            status[e] = st
+            theta[e] = th

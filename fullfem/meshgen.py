@@ -136,7 +136,7 @@ def axial_layers(length_um: float, n_axial: int, grading: float = 1.0) -> np.nda
     [0.0, 2.5, 5.0, 7.5, 10.0]
     >>> z = axial_layers(500.0, 6, grading=4.0)
     >>> np.diff(z).round(3).tolist()
-    [23.81, 47.619, 95.238, 95.238, 47.619, 23.81]
+    [35.714, 71.429, 142.857, 142.857, 71.429, 35.714]
     """
     _check_int("n_axial", n_axial)
     if not length_um > 0:

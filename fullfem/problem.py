@@ -176,6 +176,7 @@ class Problem:
         self._Ke = np.zeros((min(self.chunk, m), 24, 24))
         self._fe = np.zeros((m, 24))
         self._lm_trial = self.lm.copy()
+        self._lm_rate = np.zeros((m, 8))     # CE stretch rate of the last committed step, 1/s
         self._gp_trial = self.gp.copy()
         self._status = np.zeros(m, np.int64)
         self._theta_trial = np.ones(m)
@@ -198,6 +199,7 @@ class Problem:
     def set_ce_state(self, lm) -> None:
         """Overwrite the committed CE stretch, scalar or (m, 8)."""
         self.lm[:] = np.broadcast_to(np.asarray(lm, np.float64), self.lm.shape)
+        self._lm_rate[:] = 0.0
 
     # -- evaluation ----------------------------------------------------------------
     def _activation(self, activation):
@@ -288,6 +290,7 @@ class Problem:
         bc = self.dofs
         U0 = (self.U if U_guess is None else np.asarray(U_guess, np.float64)).copy()
         dU_presc = bc.value[presc] - U0[presc]
+        self._guess_ce_state(dt)
         nf, npr = free.size, presc.size
 
         def evaluate(U, want_K):
@@ -324,11 +327,20 @@ class Problem:
         return StepResult(rec, self.time if commit else self.time + dt, reactions,
                           int((self._status == 2).sum()), U.copy())
 
+    def _guess_ce_state(self, dt: float) -> None:
+        """Start the trial CE state of a step from the committed one, extrapolated at the last
+        committed step's rate: the CE update of the first evaluation starts from it (and each
+        later evaluation from the previous one), so results depend only on the committed state."""
+        np.multiply(self._lm_rate, dt, out=self._lm_trial)
+        self._lm_trial += self.lm
+
     def commit(self) -> None:
         """Accept the last converged step: CE stretch, displacements, forces, time."""
         if self._trial is None:
             raise ProblemError("nothing to commit: no step was solved since the last commit")
         self.U, self.f_eq = self._trial[0].copy(), self._trial[1].copy()
+        np.subtract(self._lm_trial, self.lm, out=self._lm_rate)
+        self._lm_rate /= self._trial_dt
         self.lm[:] = self._lm_trial
         self.gp[:] = self._gp_trial
         self.theta[:] = self._theta_trial
@@ -349,6 +361,7 @@ class Problem:
             raise ProblemError("restore: the state was taken from a different problem")
         self.U, self.f_eq = state.U.copy(), state.f_eq.copy()
         self.lm[:], self.gp[:], self.theta[:] = state.lm, state.gp, state.theta
+        self._lm_rate[:] = 0.0
         self.f_node[:], self.f_elem[:] = state.f_node, state.f_elem
         self.time = state.time
         self._trial = None
@@ -363,6 +376,7 @@ class Problem:
         """
         import scipy.sparse as sp
         free, _, ff, _, nn = self._free_partition()
+        self._guess_ce_state(dt)
         _, data, _ = self.assemble(self.U, dt, self._activation(activation))
         return sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)), nn
 

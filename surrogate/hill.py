@@ -147,7 +147,7 @@ def _ce_residual(x, c, lm_old, dt, a, p):
 
 
 @njit(cache=True)
-def ce_update(lf, lm_old, dt, a, p):
+def ce_update(lf, lm_old, dt, a, p, lm_guess=math.nan):
     """Backward-Euler CE update at fibre stretch ``lf`` (new time).
 
     Parameters
@@ -157,6 +157,9 @@ def ce_update(lf, lm_old, dt, a, p):
     dt : time step, s (> 0)
     a : activation f_a at the new time, in [0, 1]
     p : packed fibre parameters
+    lm_guess : optional starting value of the new CE stretch (e.g. the last Newton
+        iterate's trial state in the FE); used when it lies inside the bracket of the
+        unique solution, so it changes the iteration count, not the result (to RES_TOL)
 
     Returns
     -------
@@ -174,15 +177,16 @@ def ce_update(lf, lm_old, dt, a, p):
     >>> abs(lm - lm0) < 1e-12, round(s / 145.0, 4)
     (True, 0.9979)
     """
-    x, stress, dstress, iters = ce_increment(lf, lm_old, dt, a, p)
+    x, stress, dstress, iters = ce_increment(lf, lm_old, dt, a, p, lm_guess - lm_old)
     return lm_old + x, stress, dstress, iters
 
 
 @njit(cache=True)
-def ce_increment(lf, lm_old, dt, a, p):
+def ce_increment(lf, lm_old, dt, a, p, x_guess=math.nan):
     """:func:`ce_update` returning the CE increment x = lm - lm_old instead of lm.
 
     The increment keeps full relative precision at tiny dt (lm_old + x may not).
+    ``x_guess``: optional starting increment (used inside the bracket only).
     """
     k = p[K]
     pe, dpe = p_pe(lf, p)
@@ -196,8 +200,11 @@ def ce_increment(lf, lm_old, dt, a, p):
     rhi, dse, dce = _ce_residual(xhi, c, lm_old, dt, a, p)
     if rhi >= 0.0:                       # a f_l = 0: limit a -> 0+, SE just slack
         return xhi, pe, dpe, 0
-    # Start from the isometric (x = 0) or the bracket midpoint.
-    x = 0.0 if (xlo < 0.0 < xhi) else 0.5 * (xlo + xhi)
+    # Start from the guess, the isometric (x = 0) or the bracket midpoint.
+    if xlo < x_guess < xhi:
+        x = x_guess
+    else:
+        x = 0.0 if (xlo < 0.0 < xhi) else 0.5 * (xlo + xhi)
     lo = xlo
     hi = xhi
     it = 0

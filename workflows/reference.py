@@ -52,7 +52,11 @@ TOLERANCES = {
     # calibration: factors from a least-squares fit (converged to xtol 1e-10); their standard
     # errors and the fit's error figures are small differences, as fit quality above
     "stderr": (1e-4, 1e-12), "rms_rel": (1e-4, 1e-12), "bic": (1e-4, 1e-9),
-    "max_abs_train_error": (1e-4, 1e-9), "max_abs_cv_error": (1e-4, 1e-9),
+    # the largest training / held-out velocity errors (~1e-3): the held-out vmax+kc fits of the
+    # quick bundle are poorly conditioned (slow units' k_c factor 1.0012), so a 1e-8 change
+    # of the FE data (the CE update starting from another guess) moved them by 6e-7 and the
+    # held-out error by 2.8e-7 absolute; an absolute floor of 1e-6 (0.0001 % of the velocity)
+    "max_abs_train_error": (1e-4, 1e-6), "max_abs_cv_error": (1e-4, 1e-6),
 }
 
 

@@ -96,7 +96,8 @@ class Problem:
         parameters per element pass an (m, 9) array and ``fibre_of=np.arange(m)``.
     n0 : (3,) or (m, 3) reference fibre direction (normalised here), default e_z
     lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
-    linear_solver : 'superlu' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solver`)
+    linear_solver : 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solver`) or a
+        :class:`fullfem.solver.LinearSolver`
     chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
     fibre_stretch : 'full' (SPEC section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
         coupled fibres) or 'isochoric' (sqrt(n0.C~n0), see :mod:`fullfem.material`)
@@ -379,6 +380,26 @@ class Problem:
         self._guess_ce_state(dt)
         _, data, _ = self.assemble(self.U, dt, self._activation(activation))
         return sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)), nn
+
+    # -- solver and clock ----------------------------------------------------------------
+    def factor_tangent(self, dt: float, activation=1.0):
+        """Factor the tangent at the committed state (:meth:`tangent`) for the solves that
+        follow; returns the linear solver's seed for :meth:`reset_solver` (None if the solver
+        keeps no factors, ``linear_solver.keeps_factors``)."""
+        if not self.linear_solver.keeps_factors:
+            return None
+        return self.linear_solver.factor(*self.tangent(dt, activation))
+
+    def reset_solver(self, seed=None) -> None:
+        """Drop the linear solver's reusable state (so what follows does not depend on the past),
+        or start it from ``seed`` (from :meth:`factor_tangent`)."""
+        self.linear_solver.reset(seed)
+
+    def reset_time(self, t_s: float = 0.0) -> None:
+        """Set the clock of the committed state (s), e.g. to 0 at the start of a protocol."""
+        if not np.isfinite(t_s):
+            raise ProblemError(f"reset_time: t = {t_s!r} s must be finite")
+        self.time = float(t_s)
 
     # -- results -----------------------------------------------------------------------
     def reaction(self, where, comp: int | None = None) -> float:

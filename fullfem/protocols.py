@@ -172,7 +172,7 @@ class Specimen:
         """
         if self._iso is None:
             p = self.problem
-            _reset_solver(p)
+            p.reset_solver()
 
             def step(dt, t):
                 for cut in range(7):
@@ -205,7 +205,7 @@ class Specimen:
                                         pd.DataFrame(), {"force_nN": F})
                 F_old = F
                 dt = min(ISOMETRIC_DT_GROWTH * dt, 1e4)   # L-stable: long steps jump to the steady state
-            p.time = 0.0
+            p.reset_time(0.0)
             self._iso = (self.problem.snapshot(), F / self.area_um2)
         self.problem.restore(self._iso[0])
         self.problem.set_displacement(self.grip, 0.0)
@@ -219,8 +219,7 @@ class Specimen:
         independent of the ones before it. A release that has to refactor drops the seed
         (one factorisation in memory at a time); the next release recomputes it."""
         p = self.problem
-        factor = getattr(p.linear_solver, "factor", None)
-        if factor is None:
+        if not p.linear_solver.keeps_factors:
             return None
         key = (mode, float(dt_s))
         seed = self._seeds.get(key)               # None also where the solver keeps no factors
@@ -230,7 +229,7 @@ class Specimen:
             self._seeds.clear()            # at most one stored factorisation (memory)
             if mode == "F":
                 p.set_force(self.grip, P_iso * self.area_um2)
-            self._seeds[key] = factor(*p.tangent(dt_s, 1.0))
+            self._seeds[key] = p.factor_tangent(dt_s, 1.0)
             p.set_displacement(self.grip, 0.0)
         return self._seeds[key]
 
@@ -299,7 +298,7 @@ class Specimen:
         p = self.problem
         # results must not depend on earlier protocols: the solver starts afresh, or from the
         # seed factorisation of the isometric state that every release of this specimen shares
-        _reset_solver(p, self._solver_seed(drive(0.0)[0], ctrl.dt_max_s) if seed else None)
+        p.reset_solver(self._solver_seed(drive(0.0)[0], ctrl.dt_max_s) if seed else None)
         rows = [self._row(0.0, act(0.0), 0.0, 0)]
         vtu = None if vtu is None else {"dir": vtu, "name": what.split()[0], "steps": []}
         self._write_vtu(vtu, 0, 0.0)
@@ -476,13 +475,6 @@ def _extrapolate(U, hist, h, order):
                 w *= (h - tj) / (ti - tj)
         out += w * Ui
     return out
-
-
-def _reset_solver(problem, seed=None) -> None:
-    """Drop a linear solver's reusable state (e.g. a stored LU), if it has any, or set it to ``seed``."""
-    reset = getattr(problem.linear_solver, "reset", None)
-    if reset is not None:
-        reset(seed)
 
 
 def _axis_nodes(xyz):

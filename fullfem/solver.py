@@ -77,6 +77,40 @@ def solver_info(solver) -> dict:
             "n_krylov_iterations": int(getattr(inner, "n_krylov_iterations", 0))}
 
 
+class LinearSolver:
+    """The interface every linear solver of :func:`newton` implements.
+
+    - ``solve(K, b, tol, near_null=None)``: x with K x = b (K the CSR free-free tangent, nN/um),
+      to the relative tolerance ``tol`` where the solver is ``iterative``, else exactly;
+    - ``factor(K, near_null=None)``: factor K now for the solves that follow and return the
+      factors as a seed for ``reset`` (default: None, the solver keeps no factors);
+    - ``reset(seed=None)``: forget reusable state (so what follows does not depend on the
+      past) or start from ``seed`` (default: nothing to forget);
+    - ``name`` (the :data:`LINEAR_SOLVERS` key), ``iterative`` (inexact solves: Newton then
+      watches for stagnation and retries with accurate solves) and ``keeps_factors`` (whether
+      ``factor`` stores anything worth seeding with).
+
+    Examples
+    --------
+    >>> s = make_linear_solver("superlu")
+    >>> isinstance(s, LinearSolver), s.iterative, s.factor(None), s.reset()
+    (True, False, None, None)
+    """
+
+    name = "linear_solver"
+    iterative = False
+    keeps_factors = False
+
+    def solve(self, K, b, tol, near_null=None):
+        raise NotImplementedError(f"{type(self).__name__}.solve")
+
+    def factor(self, K, near_null=None):
+        return None
+
+    def reset(self, seed=None) -> None:
+        return None
+
+
 class PermutedLU:
     """SuperLU factors of ``K[perm][:, perm]`` (float64 or float32) that solve with ``K``
     itself, in float64."""
@@ -148,7 +182,7 @@ class _Ordering:
         return self.perm
 
 
-class SuperLUSolver:
+class SuperLUSolver(LinearSolver):
     """Sparse LU (scipy SuperLU) with MMD ordering on A^T + A, in symmetric mode.
 
     The tangents are symmetric, so SuperLU's symmetric mode (diagonal pivots, the
@@ -191,7 +225,7 @@ class NearNull:
     coords: np.ndarray | None = None
 
 
-class AMGSolver:
+class AMGSolver(LinearSolver):
     """pyamg smoothed aggregation (rigid-body near-null space) preconditioned CG.
 
     The free-free system is padded to 3x3 node blocks (:class:`NearNull`) and
@@ -280,7 +314,7 @@ class AMGSolver:
         return x
 
 
-class PardisoSolver:
+class PardisoSolver(LinearSolver):
     """MKL PARDISO through pypardiso."""
 
     name = "pardiso"
@@ -299,7 +333,7 @@ class PardisoSolver:
 
 
 
-class AutoSolver:
+class AutoSolver(LinearSolver):
     """lu_reuse, with PARDISO's LDL^T factors at any size when pypardiso is installed; without
     PARDISO, lu_reuse (SuperLU) below ``AUTO_AMG_MIN_EQ`` free equations and amg above.
 
@@ -332,6 +366,7 @@ class AutoSolver:
 
     name = "auto"
     iterative = True
+    keeps_factors = True
 
     def __init__(self):
         self._lu = ReusedLUSolver()
@@ -432,7 +467,7 @@ class LUSeed:
     n: int
 
 
-class ReusedLUSolver:
+class ReusedLUSolver(LinearSolver):
     """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
 
     Between load steps of a protocol the tangent changes little, so the LU of an
@@ -463,6 +498,7 @@ class ReusedLUSolver:
 
     name = "lu_reuse"
     iterative = True
+    keeps_factors = True
 
     def reset(self, seed: LUSeed | None = None) -> None:
         """Forget the stored factorisation, so that what follows does not depend on the past;
@@ -612,9 +648,13 @@ DEFAULT_LINEAR_SOLVER = "auto"
 
 
 def make_linear_solver(name: str = DEFAULT_LINEAR_SOLVER):
-    """A linear solver object by name: superlu | amg | pardiso | auto."""
+    """A :class:`LinearSolver` by name (a key of :data:`LINEAR_SOLVERS`), or ``name`` itself if
+    it is already one."""
+    if isinstance(name, LinearSolver):
+        return name
     if not isinstance(name, str):
-        return name                        # already a solver object
+        raise LinearSolverError(f"linear_solver must be a name ({sorted(LINEAR_SOLVERS)}) or a "
+                                f"fullfem.solver.LinearSolver, got {type(name).__name__}")
     try:
         return LINEAR_SOLVERS[name]()
     except KeyError:
@@ -716,7 +756,7 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
     """
     kw = dict(dU_presc=dU_presc, presc=presc, rtol=rtol, utol=utol, atol=atol, max_iter=max_iter,
               max_backtracks=max_backtracks, near_null=near_null, where=where)
-    inexact = bool(getattr(linear_solver, "iterative", False))
+    inexact = bool(linear_solver.iterative)
     try:
         return _newton(evaluate, U0, free, linear_solver, tol_cap=None, detect_stagnation=inexact and retry_accurate, **kw)
     except ConvergenceError as exc:

@@ -463,3 +463,30 @@ def test_auto_uses_pardiso_factors_above_the_amg_size(monkeypatch):
         assert a.factor(K, nn) is not None
     else:
         assert a.n_factor == 0 and isinstance(a._big, solver.AMGSolver) and a.factor(K, nn) is None
+
+
+def test_linear_solver_interface_and_problem_solver_methods():
+    """Every named solver implements LinearSolver; Problem seeds, resets and clocks through
+    its own methods; a non-solver object is refused with an error naming what was given."""
+    from fullfem.solver import LINEAR_SOLVERS, LinearSolver
+    for name in LINEAR_SOLVERS:
+        if name == "pardiso":
+            continue                                    # needs pypardiso
+        s = make_linear_solver(name)
+        assert isinstance(s, LinearSolver) and s.name in (name, "superlu")
+        assert make_linear_solver(s) is s
+    with pytest.raises(LinearSolverError, match="got dict"):
+        make_linear_solver({"solve": None})
+    mesh, prob, grip = uniaxial_problem(n=(2, 2, 4), solver="lu_reuse")
+    seed = prob.factor_tangent(1e-3, 0.0)
+    assert seed is not None and prob.linear_solver.n_factor == 1
+    prob.reset_solver(seed)
+    prob.set_displacement(grip, 1.0)
+    prob.step(dt=1.0, rtol=1e-10)
+    assert prob.linear_solver.n_factor == 1                     # the seed preconditioned the step
+    prob.reset_time(0.0)
+    assert prob.time == 0.0
+    with pytest.raises(ProblemError, match="must be finite"):
+        prob.reset_time(float("nan"))
+    mesh, prob2, _ = uniaxial_problem(n=(2, 2, 4), solver="superlu")
+    assert prob2.factor_tangent(1e-3) is None                   # keeps no factors

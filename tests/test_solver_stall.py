@@ -16,7 +16,7 @@ from fullfem.dofs import DofMap
 from fullfem.material import mooney_rivlin
 from fullfem.mesh import block_mesh
 from fullfem.problem import Problem
-from fullfem.solver import ACCURATE_LINEAR_RTOL, make_linear_solver, newton
+from fullfem.solver import ACCURATE_LINEAR_RTOL, LinearSolver, make_linear_solver, newton
 
 # final-step forces (nN) of the 10 x 10 x 100 block with a direct solve per Newton iteration
 # (pypardiso, ``python benchmarks/passive_block.py --material mooney-rivlin --nx 10 --ny 10
@@ -87,7 +87,7 @@ def test_newton_retries_accurately_after_stagnation():
     that the iterations stall and solves the step again to ACCURATE_LINEAR_RTOL."""
     tols = []
 
-    class Sloppy:
+    class Sloppy(LinearSolver):
         iterative = True
 
         def solve(self, K, b, tol, near_null=None):
@@ -114,7 +114,7 @@ def test_newton_retries_accurately_after_stagnation():
         s = Sloppy()
         s.iterative = False
         newton(evaluate, np.zeros(2), np.arange(2), s, rtol=1e-12, max_iter=25)
-    assert make_linear_solver("superlu").__class__.__dict__.get("iterative", False) is False
+    assert make_linear_solver("superlu").iterative is False
 
 
 def test_solver_info_names_the_factorisation_used():

@@ -65,22 +65,14 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     out.update(n_hexes=spec.mesh.n_elements, n_nodes=spec.mesh.n_nodes, n_eq=int(spec.problem.dofs.n_eq),
                t_build_s=time.perf_counter() - t0)
     steps = out.setdefault("steps_log", [])           # every Newton step: phase, dt, iterations, wall s
-    step0 = spec.problem.step
     phase = ["isometric"]
 
-    def logged_step(dt, *a, **kw):
-        ts = time.perf_counter()
-        try:
-            r = step0(dt, *a, **kw)
-        except Exception:
-            steps.append([phase[0], dt, -1, time.perf_counter() - ts])
-            raise
-        steps.append([phase[0], dt, r.record.iterations, time.perf_counter() - ts])
+    def log_step(dt, record, wall_s):
+        steps.append([phase[0], dt, -1 if record is None else record.iterations, wall_s])
         if len(steps) % 5 == 0:
             save()
-        return r
 
-    spec.problem.step = logged_step
+    spec.problem.step_hooks.append(log_step)
     save()
     if factor_orderings:
         from fullfem.ordering import nested_dissection

@@ -3,7 +3,9 @@
 Default block: 50 x 50 x 500 um meshed 20 x 20 x 52 (23,373 nodes, 20,800 hexes,
 68,796 free dofs with z = 0 clamped and a rigid grip at z = L): SPEC matrix + fast
 fibres, at the equilibrium of a passive 2 % stretch, assembled for an activation step
-(a = 1, dt = 1 ms, CE at its isometric equilibrium stretch).
+(a = 1, dt = 1 ms, CE at its isometric equilibrium stretch). Only public calls:
+``Problem.assemble`` (its ``last_assembly_s`` splits element kernel and scatter) and
+``Problem.tangent``.
 
 Example::
 
@@ -25,10 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from fullfem.dofs import DofMap  # noqa: E402
-from fullfem.element import element_loop  # noqa: E402
-from fullfem.assembly import scatter_matrix  # noqa: E402
 from fullfem.material import spec_matrix  # noqa: E402
-from fullfem.mesh import DN_GAUSS, block_mesh  # noqa: E402
+from fullfem.mesh import block_mesh  # noqa: E402
 from fullfem.problem import Problem  # noqa: E402
 from fullfem.solver import LinearSolverError, make_linear_solver  # noqa: E402
 from surrogate.hill import isometric_equilibrium  # noqa: E402
@@ -81,32 +81,23 @@ def main(argv=None):
         t = time.perf_counter()
         f_eq, data, ok = prob.assemble(U, 1e-3, act)
         times.append(time.perf_counter() - t)
-    # split: element kernel vs scatter, one chunk = all elements
+    # split: element kernel vs scatter (Problem.last_assembly_s of the median call)
+    splits = []
+    for _ in range(args.repeat):
+        prob.assemble(U, 1e-3, act)
+        splits.append(dict(prob.last_assembly_s))
+    t_kernel = float(np.median([x["element_kernel"] for x in splits]))
+    t_scatter = float(np.median([x["scatter"] for x in splits]))
     m = mesh.n_elements
-    Ke = np.zeros((m, 24, 24))
-    un = np.ascontiguousarray(prob.node_displacements(U))
-    args_k = (mesh.nodes, mesh.hexes, un, DN_GAUSS, 0, m, prob.mat_of, prob.mat_law, prob.mat_par,
-              prob.fib_of, prob.fib_par, prob.n0, act, prob.lm, 1e-3, True, prob._fe, Ke,
-              prob._lm_trial, prob._gp_trial, prob._status, prob._theta_trial)
-    element_loop(*args_k)
-    t = time.perf_counter()
-    element_loop(*args_k)
-    t_kernel = time.perf_counter() - t
-    d = np.zeros(prob.pattern.nnz)
-    t = time.perf_counter()
-    scatter_matrix(Ke, prob.pattern.elem_map, 0, m, d)
-    t_scatter = time.perf_counter() - t
     print(f"block {args.nx}x{args.ny}x{args.nz}: {mesh.n_nodes} nodes, {m} hexes, {bc.n_eq} equations,"
           f" nnz {prob.pattern.nnz}; setup (pattern + maps) {t_setup:.2f} s")
     print(f"assembly (K + f) per Newton iteration: median {np.median(times):.3f} s, min {min(times):.3f} s"
-          f" (element kernel {t_kernel:.3f} s + serial scatter {t_scatter:.3f} s); residual only {t_resid:.3f} s")
+          f" (element kernel {t_kernel:.3f} s = {1e6 * t_kernel / m:.2f} us per hex8 + serial scatter"
+          f" {t_scatter:.3f} s); residual only {t_resid:.3f} s")
 
     # linear-solver comparison on the free-free tangent of the passive equilibrium (SPD)
-    free, presc, ff, fp, B = prob._free_partition()
-    import scipy.sparse as sp
-    f_eq, data, ok = prob.assemble(prob.U, 1.0, np.zeros(m))
-    K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
-    b = rng.standard_normal(free.size) * np.sqrt(np.abs(K.diagonal()))
+    K, B = prob.tangent(1.0, 0.0)
+    b = rng.standard_normal(K.shape[0]) * np.sqrt(np.abs(K.diagonal()))
     print(f"passive-equilibrium free-free tangent: {K.shape[0]} dofs, nnz {K.nnz}")
     results = {}
     for name in args.solvers.split(","):
@@ -134,9 +125,9 @@ def main(argv=None):
         print(f"  {name:8s} {dt:7.2f} s   rel. residual {rel:.1e}{extra}")
         results[name] = dict(available=True, t_s=dt, rel_residual=rel,
                              iterations=getattr(solver, "last_iterations", None))
-    out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=int(free.size),
+    out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=int(K.shape[0]),
                nnz=prob.pattern.nnz, t_setup_s=t_setup, t_passive_step_s=t_step, passive_step_iterations=rec.iterations, t_assembly_s=times, t_assembly_median_s=float(np.median(times)),
-               t_element_kernel_s=t_kernel, t_scatter_s=t_scatter, t_residual_only_s=t_resid,
+               t_element_kernel_s=t_kernel, t_element_kernel_us_per_hex=1e6 * t_kernel / m, t_scatter_s=t_scatter, t_residual_only_s=t_resid,
                linear_solvers=results, numba_threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))

@@ -178,6 +178,10 @@ class Problem:
         self._fe = np.zeros((m, 24))
         self._lm_trial = self.lm.copy()
         self._lm_rate = np.zeros((m, 8))     # CE stretch rate of the last committed step, 1/s
+        #: callables ``hook(dt_s, record, wall_s)`` run after every step attempt (``record``: its
+        #: :class:`fullfem.solver.NewtonRecord`, None if Newton failed), e.g. a benchmark's log
+        self.step_hooks: list = []
+        self.last_assembly_s = {"element_kernel": 0.0, "scatter": 0.0}
         self._gp_trial = self.gp.copy()
         self._status = np.zeros(m, np.int64)
         self._theta_trial = np.ones(m)
@@ -229,7 +233,8 @@ class Problem:
 
         Returns ``(f_eq (n_eq,) nN, data (nnz,) nN/um or None, ok)``; ``data`` is a work
         buffer overwritten by the next call with ``want_K``. Trial CE state, Gauss-point
-        data and nodal forces are kept in the trial buffers.
+        data and nodal forces are kept in the trial buffers; ``last_assembly_s`` holds the
+        call's wall time split into the element kernel and the (serial) scatter, s.
         """
         m = self.mesh.n_elements
         u = np.ascontiguousarray(self.node_displacements(U))
@@ -237,15 +242,22 @@ class Problem:
         if want_K:
             data[:] = 0.0
         step = self.chunk if want_K else m
+        t_kernel = t_scatter = 0.0
         for e0 in range(0, m, step):
             e1 = min(e0 + step, m)
+            t0 = time.perf_counter()
             element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
                          self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
                          self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial,
                          self._fib_mode, self._vol_mode)
+            t1 = time.perf_counter()
             if want_K:
                 scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)
+            t_kernel += t1 - t0
+            t_scatter += time.perf_counter() - t1
+        t1 = time.perf_counter()
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
+        self.last_assembly_s = {"element_kernel": t_kernel, "scatter": t_scatter + time.perf_counter() - t1}
         f_eq = np.bincount(self.dofs.nd2eq, self._f_node_trial.ravel(), minlength=self.dofs.n_eq)
         ok = not self._status.any()
         return f_eq, (data if want_K else None), ok
@@ -308,6 +320,7 @@ class Problem:
             return R, K, Kfp, ref, ok
 
         where = f"step at t = {self.time + dt:.6g} s (dt = {dt:.3g} s)"
+        t_start = time.perf_counter()
         if nf == 0:
             U = U0
             U[presc] += dU_presc
@@ -320,7 +333,11 @@ class Problem:
                                 max_iter=max_iter, near_null=B, where=where)
             except ConvergenceError:
                 self._trial = None
+                for hook in self.step_hooks:
+                    hook(dt, None, time.perf_counter() - t_start)
                 raise
+        for hook in self.step_hooks:
+            hook(dt, rec, time.perf_counter() - t_start)
         self._trial_dt = dt
         reactions = [float(self._trial[1][e]) for e in bc.section_eq]
         if commit:

@@ -42,6 +42,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from surrogate.hill import hill_hyperbola
+
 __all__ = [
     "FitError",
     "HillFit",
@@ -67,7 +69,7 @@ def hill_stress(V_L0_per_s, P0_kPa: float, Vmax_L0_per_s: float, kc: float):
     (100.0, 0.0)
     """
     u = np.asarray(V_L0_per_s, dtype=float) / Vmax_L0_per_s
-    return P0_kPa * (1.0 - u) / (1.0 + kc * u)
+    return P0_kPa * hill_hyperbola(u, float(kc))
 
 
 def hill_velocity(P_kPa, P0_kPa: float, Vmax_L0_per_s: float, kc: float):
@@ -77,7 +79,7 @@ def hill_velocity(P_kPa, P0_kPa: float, Vmax_L0_per_s: float, kc: float):
     0.3
     """
     p = np.asarray(P_kPa, dtype=float) / P0_kPa
-    return Vmax_L0_per_s * (1.0 - p) / (1.0 + kc * p)
+    return Vmax_L0_per_s * hill_hyperbola(p, float(kc))
 
 
 def hill_power_optimum(Vmax_L0_per_s: float, kc: float) -> tuple[float, float, float]:

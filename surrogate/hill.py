@@ -74,6 +74,19 @@ def f_l(lm, p):
 
 
 @njit(cache=True)
+def hill_hyperbola(u, kc):
+    """The concentric Hill hyperbola (1 - u) / (1 + k_c u), the one place it is written.
+
+    u = V / Vmax gives P / P0 (f_v with u = r / rmax); u = P / P0 gives V / Vmax (its inverse).
+    Scalars or arrays.
+
+    >>> float(hill_hyperbola(0.0, 4.0)), float(hill_hyperbola(1.0, 4.0)), round(float(hill_hyperbola(0.5, 4.0)), 4)
+    (1.0, 0.0, 0.1667)
+    """
+    return (1.0 - u) / (1.0 + kc * u)
+
+
+@njit(cache=True)
 def f_v(r, p):
     """Force-velocity factor and its derivative d f_v / d r (r in 1/s)."""
     rmax = p[RMAX]
@@ -83,7 +96,7 @@ def f_v(r, p):
             return 0.0, 0.0
         u = r / rmax
         d = 1.0 + kc * u
-        return (1.0 - u) / d, (1.0 + kc) / (-rmax * d * d)
+        return hill_hyperbola(u, kc), (1.0 + kc) / (-rmax * d * d)
     fl_ = p[FECC]
     s = 2.0 * (1.0 + kc) / (-rmax)
     c = s * r
@@ -99,7 +112,7 @@ def f_v_inverse(fv, p):
     if fv <= 0.0:
         return rmax
     if fv <= 1.0:
-        return rmax * (1.0 - fv) / (1.0 + kc * fv)
+        return rmax * hill_hyperbola(fv, kc)
     fl_ = p[FECC]
     if fv >= fl_:
         return math.inf

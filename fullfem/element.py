@@ -211,23 +211,22 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
                     E[b, i, J] = H[0, b] * D[0, i, J] + H[1, b] * D[1, i, J] + H[2, b] * D[2, i, J] + H[3, b] * D[3, i, J]
         g0, g1, g2, g3 = g[0], g[1], g[2], g[3]
         ij = 1.0 / detF
-        for iJ in range(9):                 # A has major symmetry: A[i,J,k,L] = A[k,L,i,J]
-            i, J = iJ // 3, iJ % 3
-            for kL in range(iJ, 9):
-                k, L = kL // 3, kL % 3
-                dik = 1.0 if i == k else 0.0
-                dJL = 1.0 if J == L else 0.0
-                s = (E[0, i, J] * D[0, k, L] + E[1, i, J] * D[1, k, L]
-                     + E[2, i, J] * D[2, k, L] + E[3, i, J] * D[3, k, L])
-                s += 2.0 * g0 * dik * dJL
-                if g1 != 0.0:
-                    s += 2.0 * g1 * (2.0 * Fq[k, L] * Fq[i, J] + I1 * dik * dJL - dik * C[J, L]
-                                     - Fq[i, L] * Fq[k, J]
-                                     - dJL * (Fq[i, 0] * Fq[k, 0] + Fq[i, 1] * Fq[k, 1] + Fq[i, 2] * Fq[k, 2]))
-                s += g2 * ij * (D[2, i, J] * D[2, k, L] - D[2, i, L] * D[2, k, J])
-                s += 2.0 * g3 * dik * n0[J] * n0[L]
-                A[i, J, k, L] = s
-                A[k, L, i, J] = s
+        for i in range(3):
+            for J in range(3):
+                for k in range(3):
+                    dik = 1.0 if i == k else 0.0
+                    for L in range(3):
+                        dJL = 1.0 if J == L else 0.0
+                        s = (E[0, i, J] * D[0, k, L] + E[1, i, J] * D[1, k, L]
+                             + E[2, i, J] * D[2, k, L] + E[3, i, J] * D[3, k, L])
+                        s += 2.0 * g0 * dik * dJL
+                        if g1 != 0.0:
+                            s += 2.0 * g1 * (2.0 * Fq[k, L] * Fq[i, J] + I1 * dik * dJL - dik * C[J, L]
+                                             - Fq[i, L] * Fq[k, J]
+                                             - dJL * (Fq[i, 0] * Fq[k, 0] + Fq[i, 1] * Fq[k, 1] + Fq[i, 2] * Fq[k, 2]))
+                        s += g2 * ij * (D[2, i, J] * D[2, k, L] - D[2, i, L] * D[2, k, J])
+                        s += 2.0 * g3 * dik * n0[J] * n0[L]
+                        A[i, J, k, L] = s
         for a in range(8):
             for i in range(3):
                 for k in range(3):

@@ -59,7 +59,8 @@ def _inv3(a, out):
 
 @njit(cache=True)
 def element_scratch():
-    """Work arrays of :func:`element_one` (allocated once per thread, not per element)."""
+    """Work arrays of :func:`element_one` (:func:`element_loop` allocates them once per block of
+    ``ELEMENT_BLOCK`` elements, not per element)."""
     return (np.empty((8, 8, 3)), np.empty((8, 3, 3)), np.empty(8), np.empty((3, 3)), np.empty((3, 3)),
             np.empty((3, 3)), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)),
             np.empty((4, 3, 3)), np.empty((4, 3, 3)), np.empty((3, 3)), np.empty((3, 3)),
@@ -169,7 +170,8 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         lf = 1.0
         if has_fib:
             lf = fibre_stretch(detF, I4, sg, sh) if has_fib == 1 else fibre_stretch_full(I4, sg, sh)
-            # lm_new holds the last trial state (this step's previous Newton iterate): a close guess
+            # lm_new holds the last trial state (the previous evaluation of this step, or the
+            # committed state extrapolated by Problem at the step's start): a close guess
             lmn, pf, dpf, it = ce_update(lf, lm_old[q], dt, act, fp, lm_new[q])
             if it < 0:
                 status = 2

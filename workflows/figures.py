@@ -113,10 +113,6 @@ def _mean_curve(mean, V):
     return np.where(V <= max(ff.Vmax_L0_per_s, fs.Vmax_L0_per_s), P, np.nan)
 
 
-def _velocity_figure(plt):
-    return plt.subplots(figsize=(10.0, 4.8), layout="constrained")
-
-
 def _finish_velocity_plot(fig, ax, path, ylabel, title, handles, labels):
     """Axes from 0 against shortening velocity, labels, legend right of the axes; save."""
     ax.set_xlim(left=0)
@@ -129,11 +125,14 @@ def _finish_velocity_plot(fig, ax, path, ylabel, title, handles, labels):
     return _save(fig, path)
 
 
-def _plot_series(ax, fv, fits, series, V, models, ref, power):
-    """Points and fits of every (level, model) of ``series`` and the area-weighted mean of the
-    fast and slow fits, as stress (``power`` False) or power P V; returns legend handles and
-    labels."""
+def _velocity_plot(fv, fits, models, ref, power):
+    """A figure with the points and fits of every compared (level, model) and the area-weighted
+    mean of the fast and slow fits, as stress (``power`` False) or power P V; returns
+    ``(fig, ax, series, handles, labels)`` (series: :func:`_compared`, for the caller's markers)."""
     from matplotlib.lines import Line2D
+    fig, ax = _plt().subplots(figsize=(10.0, 4.8), layout="constrained")
+    series = _compared(list(models), ref, fits)
+    V = np.linspace(0.0, _vmax(fits, series), 300)
     handles, labels = [], []
     for lev, c, ms in series:
         for m in ms:
@@ -152,7 +151,7 @@ def _plot_series(ax, fv, fits, series, V, models, ref, power):
         ax.plot(V, _mean_curve(mean, V) * (V if power else 1.0), "k:", lw=1.5)
         handles.append(Line2D([], [], color="k", ls=":", lw=1.5))
         labels.append(f"mean of fast and slow fits\n(area-weighted, {100 * mean[1]:.1f} % slow)")
-    return handles, labels
+    return fig, ax, series, handles, labels
 
 
 def force_velocity(path, fv, fits, models, ref, P_iso):
@@ -173,11 +172,7 @@ def force_velocity(path, fv, fits, models, ref, P_iso):
     Path of the written PNG.
     """
     from matplotlib.lines import Line2D
-    plt = _plt()
-    fig, ax = _velocity_figure(plt)
-    series = _compared(list(models), ref, fits)
-    V = np.linspace(0.0, _vmax(fits, series), 300)
-    handles, labels = _plot_series(ax, fv, fits, series, V, models, ref, power=False)
+    fig, ax, series, handles, labels = _velocity_plot(fv, fits, models, ref, power=False)
     for lev, c, _ in series:
         if (lev, ref[lev]) in P_iso:
             ax.plot([0.0], [P_iso[(lev, ref[lev])]], "s", color=c, ms=5, clip_on=False)
@@ -199,11 +194,7 @@ def power_velocity(path, fv, fits, models, ref):
     Path of the written PNG.
     """
     from matplotlib.lines import Line2D
-    plt = _plt()
-    fig, ax = _velocity_figure(plt)
-    series = _compared(list(models), ref, fits)
-    V = np.linspace(0.0, _vmax(fits, series), 300)
-    handles, labels = _plot_series(ax, fv, fits, series, V, models, ref, power=True)
+    fig, ax, series, handles, labels = _velocity_plot(fv, fits, models, ref, power=True)
     for lev, c, _ in series:
         f = fits.get((lev, ref[lev]))
         if f is not None:

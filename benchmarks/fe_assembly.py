@@ -77,14 +77,11 @@ def main(argv=None):
     t_resid = time.perf_counter()
     prob.assemble(U, 1e-3, act, want_K=False)
     t_resid = time.perf_counter() - t_resid
+    splits = []                                      # element kernel vs scatter of each call
     for _ in range(args.repeat):
         t = time.perf_counter()
         f_eq, data, ok = prob.assemble(U, 1e-3, act)
         times.append(time.perf_counter() - t)
-    # split: element kernel vs scatter (Problem.last_assembly_s of the median call)
-    splits = []
-    for _ in range(args.repeat):
-        prob.assemble(U, 1e-3, act)
         splits.append(dict(prob.last_assembly_s))
     t_kernel = float(np.median([x["element_kernel"] for x in splits]))
     t_scatter = float(np.median([x["scatter"] for x in splits]))

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import math
 import re
@@ -438,6 +439,15 @@ def load_synthetic_section(params: ParameterSet | None = None) -> Section:
     return load_section(SYNTHETIC_LABELS_FILE, SYNTHETIC_TABLE_FILE, None, params)
 
 
+@functools.lru_cache(maxsize=32)
+def _synthetic_labels(pixel_size_um, seed, counts, areas, arrangement):
+    """make_synthetic_labels, memoised (seconds per call; a sweep asks for the same section at
+    every point of a temperature or activation axis, and every FE case of a point)."""
+    from .synthetic_section import make_synthetic_labels
+    return make_synthetic_labels(pixel_size_um, seed, n_fibres=dict(counts), target_area_um2=dict(areas),
+                                 arrangement=arrangement)
+
+
 def synthetic_section(slow_area_fraction: float | None = None, arrangement: str = "intermingled",
                       seed: int | None = None, pixel_size_um: float = 1.0, area_scale: dict | None = None,
                       params: ParameterSet | None = None) -> Section:
@@ -454,12 +464,13 @@ def synthetic_section(slow_area_fraction: float | None = None, arrangement: str 
     >>> len(s.ids_of_type("fast")), len(s.ids_of_type("slow")), round(s.area_by_type_um2()["slow"] / s.total_area_um2, 2)
     (14, 5, 0.25)
     """
-    from .synthetic_section import DEFAULT_SEED, TARGET_AREA_UM2, composition, make_synthetic_labels
+    from .synthetic_section import DEFAULT_SEED, TARGET_AREA_UM2, composition
     if slow_area_fraction is None:
         slow_area_fraction = TARGET_AREA_UM2["slow"] / sum(TARGET_AREA_UM2.values())
     counts, areas = composition(slow_area_fraction, area_scale)
-    labels, types = make_synthetic_labels(pixel_size_um, DEFAULT_SEED if seed is None else seed,
-                                          n_fibres=counts, target_area_um2=areas, arrangement=arrangement)
+    labels, types = _synthetic_labels(float(pixel_size_um), int(DEFAULT_SEED if seed is None else seed),
+                                      tuple(sorted(counts.items())), tuple(sorted(areas.items())), arrangement)
+    labels, types = labels.copy(), dict(types)
     table = io.StringIO("fibre_id,fibre_type\n" + "".join(f"{i},{t}\n" for i, t in sorted(types.items())))
     sec = load_section(labels, table, pixel_size_um, params)
     return dataclasses.replace(sec, source=f"synthetic section: slow area fraction {slow_area_fraction:g}, "

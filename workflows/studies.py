@@ -14,7 +14,8 @@ configurations of the bundle that differ from the quick preset's in one or two r
   (``bundle.interface_shear_factor``);
 - ``maps``: the grid of ``data/studies/maps.toml`` (slow area fraction x fast and slow activation
   x temperature) -> ``bundle_maps.csv`` for :class:`surrogate.maps.BundleMap`, checked at the
-  file's held-out points against direct FE runs (``crossval.csv``, ``model_b = map``).
+  file's held-out points against direct FE runs (``crossval.csv``, ``model_b = map``; the fits
+  of every grid and held-out point, FE and 1D model, with standard errors in ``study_maps.csv``).
 
 At every point: the FE bundle's load clamps (the quick preset's coarse bundle, loads and
 20-50 ms window; FE cases cached in ``DIR/cases`` and resumed like the pipeline's), the 1D model
@@ -211,6 +212,7 @@ def run_maps(out: Path, workers: int | None = None, progress: bool = True) -> pd
     maps = pd.DataFrame([{**dict(zip(COORDS, coords[p["label"]])), **fe.loc[p["label"], cols].to_dict()}
                          for p in grid])
     maps.to_csv(out / "bundle_maps.csv", index=False, float_format="%.10g")
+    table.to_csv(out / "study_maps.csv", index=False, float_format="%.10g")
     bm = BundleMap(maps)
     rows = []
     for p in held:

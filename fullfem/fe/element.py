@@ -29,48 +29,314 @@ from fullfem.fe.material import fibre_stretch, fibre_stretch_full, gauss_energy_
 VOLUMETRIC = {"mean_dilatation": 0, "full_integration": 1}
 DEFAULT_VOLUMETRIC = "mean_dilatation"
 
-# elements per parallel task of element_loop (its work arrays are allocated once per task)
-ELEMENT_BLOCK = 32
+# parallel tasks of element_loop at most (each allocates its work arrays once)
+MAX_TASKS = 64
 
 # columns of the per-Gauss-point output array gp_out (m, 8, N_GP_OUT)
 GP_J, GP_LF, GP_PFIB = 0, 1, 2
 N_GP_OUT = 3
 
 
-@njit(cache=True)
-def _inv3(a, out):
-    """out = inverse of 3x3 ``a``; returns det(a)."""
-    c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
-    c01 = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
-    c02 = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
-    det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
-    r = 1.0 / det
-    out[0, 0] = c00 * r
-    out[1, 0] = c01 * r
-    out[2, 0] = c02 * r
-    out[0, 1] = (a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]) * r
-    out[1, 1] = (a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]) * r
-    out[2, 1] = (a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]) * r
-    out[0, 2] = (a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]) * r
-    out[1, 2] = (a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]) * r
-    out[2, 2] = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) * r
-    return det
+# ----------------------------------------------------------------------------- SIMD across elements
+# element_lanes evaluates W elements at once, W the trailing (lane) axis of its work arrays: every
+# tensor operation has an innermost loop over the lanes, which LLVM turns into vector
+# instructions. W is read from the arrays at run time on purpose: with a compile-time trip count
+# LLVM unrolls the lane loops fully and then leaves them scalar. The matrix-law and CE point
+# functions are called lane by lane.
+LANES = 32
+# lane kernels: contract a*b+c into FMAs (results change by ~1e-14 relative; no other fast-math
+# assumption, so NaN and inf still propagate to the status checks)
+_LANE_MATH = {"contract"}
+
+
+@njit(cache=True, fastmath=_LANE_MATH)
+def _inv3_lanes(a, out, det):
+    """out[:, :, w] = inverse of a[:, :, w]; det[w] = its determinant."""
+    for w in range(a.shape[2]):
+        c00 = a[1, 1, w] * a[2, 2, w] - a[1, 2, w] * a[2, 1, w]
+        c01 = a[1, 2, w] * a[2, 0, w] - a[1, 0, w] * a[2, 2, w]
+        c02 = a[1, 0, w] * a[2, 1, w] - a[1, 1, w] * a[2, 0, w]
+        d = a[0, 0, w] * c00 + a[0, 1, w] * c01 + a[0, 2, w] * c02
+        det[w] = d
+        r = 1.0 / d if d != 0.0 else 0.0
+        out[0, 0, w] = c00 * r
+        out[1, 0, w] = c01 * r
+        out[2, 0, w] = c02 * r
+        out[0, 1, w] = (a[0, 2, w] * a[2, 1, w] - a[0, 1, w] * a[2, 2, w]) * r
+        out[1, 1, w] = (a[0, 0, w] * a[2, 2, w] - a[0, 2, w] * a[2, 0, w]) * r
+        out[2, 1, w] = (a[0, 1, w] * a[2, 0, w] - a[0, 0, w] * a[2, 1, w]) * r
+        out[0, 2, w] = (a[0, 1, w] * a[1, 2, w] - a[0, 2, w] * a[1, 1, w]) * r
+        out[1, 2, w] = (a[0, 2, w] * a[1, 0, w] - a[0, 0, w] * a[1, 2, w]) * r
+        out[2, 2, w] = (a[0, 0, w] * a[1, 1, w] - a[0, 1, w] * a[1, 0, w]) * r
 
 
 @njit(cache=True)
-def element_scratch():
-    """Work arrays of :func:`element_one` (:func:`element_loop` allocates them once per block of
-    ``ELEMENT_BLOCK`` elements, not per element)."""
-    return (np.empty((8, 8, 3)), np.empty((8, 3, 3)), np.empty(8), np.empty((3, 3)), np.empty((3, 3)),
-            np.empty((3, 3)), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)),
-            np.empty((4, 3, 3)), np.empty((4, 3, 3)), np.empty((3, 3)), np.empty((3, 3)),
-            np.empty((3, 3, 3, 3)), np.empty((8, 3, 3, 3)), np.empty(24), np.empty(3))
+def lane_scratch(W=LANES):
+    """Work arrays of :func:`element_lanes` for ``W`` lanes (allocated once per task of
+    :func:`element_loop`)."""
+    return (np.empty((8, 8, 3, W)), np.empty((8, 3, 3, W)), np.empty((8, W)), np.empty((3, 3, W)),
+            np.empty((3, 3, W)), np.empty((3, 3, W)), np.empty((4, W)), np.empty((4, 4, W)),
+            np.empty((4, 3, 3, W)), np.empty((4, 3, 3, W)), np.empty((3, 3, W)), np.empty((3, 3, 3, 3, W)),
+            np.empty((8, 3, 3, 3, W)), np.empty((24, W)), np.empty((24, W)), np.empty((24, 24, W)),
+            np.empty((8, 3, W)), np.empty((8, 3, W)), np.empty((3, W)), np.empty((3, W)), np.empty((16, W)),
+            np.empty(W, np.int64), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)))
+
+
+@njit(cache=True, fastmath=_LANE_MATH)
+def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act,
+                  lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out, theta_out,
+                  work):
+    """Elements ``es[0:nl]`` at once (nl <= W, the lanes of ``work``; padding lanes repeat the last
+    element and are not written): fe_out[e], Ke_out[e - e_K0] (if want_K), lm_new[e], gp_out[e],
+    status_out[e], theta_out[e]; arguments as in :func:`element_loop` and :func:`element_one`
+    (``fib_mode`` applies where ``fib_of[e] >= 0``)."""
+    W = work[0].shape[3]
+    (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
+     g1, H1, sg, sh) = work
+    V, v, detF, theta, dU, d2U, I1, I2, I4, pf, lf, ij = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
+                                                          s[8], s[9], s[10], s[11])
+    for w in range(W):                # gather; padding lanes repeat the last element, never written
+        e = es[min(w, nl - 1)]
+        for a in range(8):
+            nd = conn[e, a]
+            for i in range(3):
+                xe[a, i, w] = X[nd, i]
+                ue[a, i, w] = u[nd, i]
+        for i in range(3):
+            n0w[i, w] = n0[e, i]
+        st[w] = 0
+        V[w] = 0.0
+        v[w] = 0.0
+    # pass 1: reference gradients, F, element volumes
+    for q in range(8):
+        for i in range(3):
+            for j in range(3):
+                for w in range(W):
+                    jac[i, j, w] = 0.0
+                for a in range(8):
+                    d = dn_ref[q, a, j]
+                    for w in range(W):
+                        jac[i, j, w] += xe[a, i, w] * d
+        _inv3_lanes(jac, ijac, wq[q])
+        for a in range(8):
+            d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
+            for J in range(3):
+                for w in range(W):
+                    dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    Fw[q, i, J, w] = 1.0 if i == J else 0.0
+                for a in range(8):
+                    for w in range(W):
+                        Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
+        _inv3_lanes(Fw[q], Fi, detF)
+        for w in range(W):
+            if detF[w] <= 0.0:
+                st[w] = 1
+            V[w] += wq[q, w]
+            v[w] += wq[q, w] * detF[w]
+    n_bad = 0
+    for w in range(W):
+        theta[w] = v[w] / V[w]
+        if st[w] != 0 or v[w] <= 0.0:
+            st[w] = 1
+            n_bad += 1
+    if n_bad == W:
+        for w in range(nl):
+            e = es[w]
+            status_out[e] = 1
+            theta_out[e] = theta[w]
+            fe_out[e, :] = 0.0
+            if want_K:
+                Ke_out[e - e_K0, :, :] = 0.0
+        return
+    for w in range(W):
+        if st[w] == 1:                # a failed lane is evaluated at F = I and not written
+            for q in range(8):
+                for i in range(3):
+                    for J in range(3):
+                        Fw[q, i, J, w] = 1.0 if i == J else 0.0
+        dU[w] = 0.0
+        d2U[w] = 0.0
+        if vol_mode == 0:
+            mi = mat_of[es[min(w, nl - 1)]]
+            _, dU[w], d2U[w] = vol_energy_derivs(mat_law[mi], mat_par[mi], theta[w] if st[w] == 0 else 1.0)
+    for r in range(24):
+        for w in range(W):
+            fe[r, w] = 0.0
+            G[r, w] = 0.0
+    if want_K:
+        for r in range(24):
+            for c in range(24):
+                for w in range(W):
+                    Ke[r, c, w] = 0.0
+    for q in range(8):
+        Fq = Fw[q]
+        _inv3_lanes(Fq, Fi, detF)
+        for w in range(W):
+            I1[w] = 0.0
+            I4[w] = 0.0
+            I2[w] = 0.0
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                    C[i, J, w] = Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w] + Fq[2, i, w] * Fq[2, J, w]
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    I2[w] += C[i, J, w] * C[i, J, w]
+        for i in range(3):
+            for w in range(W):
+                fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
+                I4[w] += fn[i, w] * fn[i, w]
+        for w in range(W):
+            I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
+        # point functions, lane by lane
+        for w in range(W):
+            e = es[min(w, nl - 1)]
+            mi = mat_of[e]
+            law = mat_law[mi]
+            g1[:] = 0.0
+            H1[:, :] = 0.0
+            gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
+            if vol_mode == 0:
+                g1[2] += dU[w]
+            else:
+                _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
+                g1[2] += dUq
+                H1[2, 2] += d2Uq
+            f = fib_of[e]
+            p = 0.0
+            l_ = 1.0
+            if f >= 0:
+                fp = fib_par[f]
+                l_ = fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1 else fibre_stretch_full(I4[w], sg, sh)
+                lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
+                if it < 0 and st[w] == 0:
+                    st[w] = 2
+                if w < nl and st[w] != 1:
+                    lm_new[e, q] = lmn
+                for a in range(4):
+                    g1[a] += p * sg[a]
+                    for b in range(4):
+                        H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
+            elif w < nl and st[w] != 1:
+                lm_new[e, q] = lm_old[e, q]
+            pf[w] = p
+            lf[w] = l_
+            for a in range(4):
+                g[a, w] = g1[a]
+                for b in range(4):
+                    H[a, b, w] = H1[a, b]
+        for w in range(nl):
+            if st[w] != 1:
+                e = es[w]
+                gp_out[e, q, 0] = detF[w]
+                gp_out[e, q, 1] = lf[w]
+                gp_out[e, q, 2] = pf[w]
+        # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
+                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                    D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
+                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+        wqq = wq[q]
+        for a in range(8):
+            for i in range(3):
+                r = 3 * a + i
+                for w in range(W):
+                    d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
+                    Pi0 = g[0, w] * D[0, i, 0, w] + g[1, w] * D[1, i, 0, w] + g[2, w] * D[2, i, 0, w] + g[3, w] * D[3, i, 0, w]
+                    Pi1 = g[0, w] * D[0, i, 1, w] + g[1, w] * D[1, i, 1, w] + g[2, w] * D[2, i, 1, w] + g[3, w] * D[3, i, 1, w]
+                    Pi2 = g[0, w] * D[0, i, 2, w] + g[1, w] * D[1, i, 2, w] + g[2, w] * D[2, i, 2, w] + g[3, w] * D[3, i, 2, w]
+                    fe[r, w] += wqq[w] * (Pi0 * d0 + Pi1 * d1 + Pi2 * d2)
+                    G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
+        if not want_K:
+            continue
+        # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
+        for b in range(4):
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
+                                         + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
+        for w in range(W):
+            ij[w] = 1.0 / detF[w]
+        for i in range(3):
+            for J in range(3):
+                for k in range(3):
+                    for L in range(3):
+                        for w in range(W):
+                            A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
+                                                + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
+                                                + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                                     - D[2, i, L, w] * D[2, k, J, w])
+                                                + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
+                                                                   - Fq[i, L, w] * Fq[k, J, w]))
+                        if J == L:
+                            for w in range(W):
+                                A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w] + Fq[i, 1, w] * Fq[k, 1, w]
+                                                                     + Fq[i, 2, w] * Fq[k, 2, w])
+                        if i == k:
+                            for w in range(W):
+                                A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
+                            if J == L:
+                                for w in range(W):
+                                    A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
+        for a in range(8):
+            for i in range(3):
+                for k in range(3):
+                    for L in range(3):
+                        for w in range(W):
+                            T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w] + dN[q, a, 1, w] * A[i, 1, k, L, w]
+                                                         + dN[q, a, 2, w] * A[i, 2, k, L, w])
+        for a in range(8):
+            for b in range(a, 8):
+                for i in range(3):
+                    for k in range(3):
+                        for w in range(W):
+                            Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
+                                                            + T[a, i, k, 1, w] * dN[q, b, 1, w]
+                                                            + T[a, i, k, 2, w] * dN[q, b, 2, w])
+    if want_K and vol_mode == 0:
+        for w in range(W):
+            ij[w] = d2U[w] / V[w]
+        for r in range(24):
+            for c in range(r // 3 * 3, 24):
+                for w in range(W):
+                    Ke[r, c, w] += ij[w] * G[r, w] * G[c, w]
+    for w in range(nl):                # scatter the lanes out
+        e = es[w]
+        status_out[e] = st[w]
+        theta_out[e] = theta[w]
+        if st[w] == 1:
+            fe_out[e, :] = 0.0
+            if want_K:
+                Ke_out[e - e_K0, :, :] = 0.0
+            continue
+        for r in range(24):
+            fe_out[e, r] = fe[r, w]
+        if want_K:
+            Ko = Ke_out[e - e_K0]
+            for a in range(8):
+                for b in range(a, 8):
+                    for i in range(3):
+                        for k in range(3):
+                            x = Ke[3 * a + i, 3 * b + k, w]
+                            Ko[3 * a + i, 3 * b + k] = x
+                            Ko[3 * b + k, 3 * a + i] = x
 
 
 @njit(cache=True)
 def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_K,
-                fe, Ke, lm_new, gp_out, vol_mode=0, work=None):
-    """Residual ``fe`` (24), tangent ``Ke`` (24,24) if ``want_K``, trial CE state of one element.
+                fe, Ke, lm_new, gp_out, vol_mode=0):
+    """Residual ``fe`` (24), tangent ``Ke`` (24,24) if ``want_K``, trial CE state of one element
+    (:func:`element_lanes` with one lane).
 
     Parameters
     ----------
@@ -78,210 +344,55 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     dn_ref : (8 gp, 8 nodes, 3) shape gradients at the Gauss points
     law, mp : matrix law id and its parameter vector
     fp, has_fib : packed fibre parameters (9) and the fibre mode: 0 no fibre, 1 isochoric
-        stretch sqrt(n0.C~n0) (SPEC), 2 full stretch sqrt(n0.C n0)
+        stretch sqrt(n0.C~n0), 2 full stretch sqrt(n0.C n0) (SPEC section 3)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
     lm_new : (8) out: trial CE stretch; on entry the previous trial (the starting guess of the
         CE update, which changes its iteration count, not its result)
+    gp_out : (8, N_GP_OUT) out: J, fibre stretch, fibre stress (kPa) per Gauss point
     vol_mode : 0 Q1/P0 mean dilatation, U(theta_e) (default); 1 full integration,
         U(J) at every Gauss point (the plain displacement element: no pressure modes, locks
         as k_mv / mu grows)
-    work : :func:`element_scratch` arrays (None: allocated here)
 
     Returns
     -------
-    status : 0 ok, 1 J <= 0 at a Gauss point or theta <= 0, 2 CE update failed
+    status : 0 ok, 1 J <= 0 at a Gauss point or theta <= 0 (fe, Ke zero; lm_new, gp_out not
+        written), 2 CE update failed
     theta : element dilatation v_e / V_e
     """
-    if work is None:
-        work = element_scratch()
-    dN, F, wq, jac, ijac, Fi, g, H, sg, sh, D, E, C, P, A, T, G, fn = work
-    status = 0
-    # pass 1: reference gradients, F, element volumes
-    V = 0.0
-    v = 0.0
-    for q in range(8):
-        for i in range(3):
-            for j in range(3):
-                s = 0.0
-                for a in range(8):
-                    s += xe[a, i] * dn_ref[q, a, j]
-                jac[i, j] = s
-        wq[q] = _inv3(jac, ijac)
-        for a in range(8):
-            for J in range(3):
-                dN[q, a, J] = (dn_ref[q, a, 0] * ijac[0, J] + dn_ref[q, a, 1] * ijac[1, J]
-                               + dn_ref[q, a, 2] * ijac[2, J])
-        for i in range(3):
-            for J in range(3):
-                s = 1.0 if i == J else 0.0
-                for a in range(8):
-                    s += ue[a, i] * dN[q, a, J]
-                F[q, i, J] = s
-        detF = (F[q, 0, 0] * (F[q, 1, 1] * F[q, 2, 2] - F[q, 1, 2] * F[q, 2, 1])
-                - F[q, 0, 1] * (F[q, 1, 0] * F[q, 2, 2] - F[q, 1, 2] * F[q, 2, 0])
-                + F[q, 0, 2] * (F[q, 1, 0] * F[q, 2, 1] - F[q, 1, 1] * F[q, 2, 0]))
-        if detF <= 0.0:
-            status = 1
-        V += wq[q]
-        v += wq[q] * detF
-    fe[:] = 0.0
-    if want_K:
-        Ke[:, :] = 0.0
-    if status != 0 or v <= 0.0:
-        return 1, v / V
-    theta = v / V
-    dU = 0.0
-    d2U = 0.0
-    if vol_mode == 0:
-        _, dU, d2U = vol_energy_derivs(law, mp, theta)
-
-    G[:] = 0.0
-    for q in range(8):
-        Fq = F[q]
-        detF = _inv3(Fq, Fi)
-        I1 = 0.0
-        for i in range(3):
-            for J in range(3):
-                I1 += Fq[i, J] * Fq[i, J]
-                s = 0.0
-                for k in range(3):
-                    s += Fq[k, i] * Fq[k, J]
-                C[i, J] = s
-        CC = 0.0
-        for i in range(3):
-            for J in range(3):
-                CC += C[i, J] * C[i, J]
-        I2 = 0.5 * (I1 * I1 - CC)
-        I4 = 0.0
-        for i in range(3):
-            fn[i] = Fq[i, 0] * n0[0] + Fq[i, 1] * n0[1] + Fq[i, 2] * n0[2]
-            I4 += fn[i] * fn[i]
-        g[:] = 0.0
-        H[:, :] = 0.0
-        gauss_energy_derivs(law, mp, I1, I2, detF, g, H, sg, sh)
-        if vol_mode == 0:
-            g[2] += dU
-        else:
-            _, dUq, d2Uq = vol_energy_derivs(law, mp, detF)
-            g[2] += dUq
-            H[2, 2] += d2Uq
-        pf = 0.0
-        lf = 1.0
-        if has_fib:
-            lf = fibre_stretch(detF, I4, sg, sh) if has_fib == 1 else fibre_stretch_full(I4, sg, sh)
-            # lm_new holds the last trial state (the previous evaluation of this step, or the
-            # committed state extrapolated by Problem at the step's start): a close guess
-            lmn, pf, dpf, it = ce_update(lf, lm_old[q], dt, act, fp, lm_new[q])
-            if it < 0:
-                status = 2
-            lm_new[q] = lmn
-            for a in range(4):
-                g[a] += pf * sg[a]
-                for b in range(4):
-                    H[a, b] += dpf * sg[a] * sg[b] + pf * sh[a, b]
-        else:
-            lm_new[q] = lm_old[q]
-        gp_out[q, 0] = detF
-        gp_out[q, 1] = lf
-        gp_out[q, 2] = pf
-        # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
-        for i in range(3):
-            for J in range(3):
-                fc = 0.0
-                for k in range(3):
-                    fc += Fq[i, k] * C[k, J]
-                D[0, i, J] = 2.0 * Fq[i, J]
-                D[1, i, J] = 2.0 * (I1 * Fq[i, J] - fc)
-                D[2, i, J] = detF * Fi[J, i]
-                D[3, i, J] = 2.0 * fn[i] * n0[J]
-        for i in range(3):
-            for J in range(3):
-                P[i, J] = g[0] * D[0, i, J] + g[1] * D[1, i, J] + g[2] * D[2, i, J] + g[3] * D[3, i, J]
-        w = wq[q]
-        for a in range(8):
-            for i in range(3):
-                fe[3 * a + i] += w * (P[i, 0] * dN[q, a, 0] + P[i, 1] * dN[q, a, 1] + P[i, 2] * dN[q, a, 2])
-                G[3 * a + i] += w * (D[2, i, 0] * dN[q, a, 0] + D[2, i, 1] * dN[q, a, 1]
-                                     + D[2, i, 2] * dN[q, a, 2])
-        if not want_K:
-            continue
-        # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
-        for b in range(4):
-            for i in range(3):
-                for J in range(3):
-                    E[b, i, J] = H[0, b] * D[0, i, J] + H[1, b] * D[1, i, J] + H[2, b] * D[2, i, J] + H[3, b] * D[3, i, J]
-        g0, g1, g2, g3 = g[0], g[1], g[2], g[3]
-        ij = 1.0 / detF
-        for i in range(3):
-            for J in range(3):
-                for k in range(3):
-                    dik = 1.0 if i == k else 0.0
-                    for L in range(3):
-                        dJL = 1.0 if J == L else 0.0
-                        s = (E[0, i, J] * D[0, k, L] + E[1, i, J] * D[1, k, L]
-                             + E[2, i, J] * D[2, k, L] + E[3, i, J] * D[3, k, L])
-                        s += 2.0 * g0 * dik * dJL
-                        if g1 != 0.0:
-                            s += 2.0 * g1 * (2.0 * Fq[k, L] * Fq[i, J] + I1 * dik * dJL - dik * C[J, L]
-                                             - Fq[i, L] * Fq[k, J]
-                                             - dJL * (Fq[i, 0] * Fq[k, 0] + Fq[i, 1] * Fq[k, 1] + Fq[i, 2] * Fq[k, 2]))
-                        s += g2 * ij * (D[2, i, J] * D[2, k, L] - D[2, i, L] * D[2, k, J])
-                        s += 2.0 * g3 * dik * n0[J] * n0[L]
-                        A[i, J, k, L] = s
-        for a in range(8):
-            for i in range(3):
-                for k in range(3):
-                    for L in range(3):
-                        T[a, i, k, L] = w * (dN[q, a, 0] * A[i, 0, k, L] + dN[q, a, 1] * A[i, 1, k, L]
-                                             + dN[q, a, 2] * A[i, 2, k, L])
-        for a in range(8):
-            for b in range(a, 8):
-                for i in range(3):
-                    for k in range(3):
-                        Ke[3 * a + i, 3 * b + k] += (T[a, i, k, 0] * dN[q, b, 0] + T[a, i, k, 1] * dN[q, b, 1]
-                                                     + T[a, i, k, 2] * dN[q, b, 2])
-    if want_K and vol_mode == 0:
-        c = d2U / V
-        for r in range(24):
-            for s_ in range(r // 3 * 3, 24):
-                Ke[r, s_] += c * G[r] * G[s_]
-    if want_K:
-        for a in range(8):                 # mirror the upper block triangle
-            for b in range(a + 1, 8):
-                for i in range(3):
-                    for k in range(3):
-                        Ke[3 * b + k, 3 * a + i] = Ke[3 * a + i, 3 * b + k]
-    return status, theta
+    st = np.zeros(1, np.int64)
+    th = np.zeros(1)
+    fib = np.zeros(1, np.int64)
+    fib[0] = 0 if has_fib else -1
+    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.zeros(1, np.int64), 1,
+                  np.zeros(1, np.int64), np.full(1, law), mp.reshape(1, -1), fib, fp.reshape(1, -1),
+                  has_fib if has_fib else 1, n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8), dt,
+                  want_K, vol_mode, fe.reshape(1, 24), Ke.reshape(1, 24, 24), 0, lm_new.reshape(1, 8),
+                  gp_out.reshape(1, 8, -1), st, th, lane_scratch(1))
+    return st[0], th[0]
 
 
 @njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
                  lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0):
-    """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e].
+    """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e],
+    status[e], theta[e] (see :func:`element_one`), :data:`LANES` elements at a time
+    (:func:`element_lanes`) in at most :data:`MAX_TASKS` parallel tasks of contiguous elements.
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
     fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
     fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
-    vol_mode 0: Q1/P0 mean dilatation, 1: full integration (see :func:`element_one`).
+    vol_mode 0: Q1/P0 mean dilatation, 1: full integration.
     """
-    n_blocks = (e1 - e0 + ELEMENT_BLOCK - 1) // ELEMENT_BLOCK
-    for blk in prange(n_blocks):
-        work = element_scratch()             # per block of elements, not per element
-        xe = np.empty((8, 3))
-        ue = np.empty((8, 3))
-        for e in range(e0 + blk * ELEMENT_BLOCK, min(e0 + (blk + 1) * ELEMENT_BLOCK, e1)):
-            for a in range(8):
-                nd = conn[e, a]
-                for i in range(3):
-                    xe[a, i] = X[nd, i]
-                    ue[a, i] = u[nd, i]
-            f = fib_of[e]
-            fpe = fib_par[max(f, 0)]
-            mi = mat_of[e]
-            st, th = element_one(xe, ue, dn_ref, mat_law[mi], mat_par[mi], fpe, fib_mode if f >= 0 else 0,
-                                 n0[e], act[e],
-                                 lm_old[e], dt, want_K, fe[e], Ke[e - e0] if want_K else Ke[0],
-                                 lm_new[e], gp_out[e], vol_mode, work)
-            status[e] = st
-            theta[e] = th
+    n_groups = (e1 - e0 + LANES - 1) // LANES
+    n_tasks = min(n_groups, MAX_TASKS)
+    for t in prange(n_tasks):
+        work = lane_scratch(LANES)            # once per task (~250 kB), not per element
+        es = np.empty(LANES, np.int64)
+        for gi in range(t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks):
+            l0 = e0 + gi * LANES
+            nl = min(LANES, e1 - l0)
+            for w in range(nl):
+                es[w] = l0 + w
+            element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0,
+                          act, lm_old, dt, want_K, vol_mode, fe, Ke, e0, lm_new, gp_out, status, theta, work)

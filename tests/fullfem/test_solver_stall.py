@@ -76,10 +76,18 @@ def test_auto_solver_converges_on_the_fine_block(grip):
 
 
 def test_without_the_retry_the_free_block_stalls():
-    """The regression the retry fixes: same block, stagnation check off -> Newton fails."""
+    """The regression the retry fixes: same block, stagnation check off -> Newton fails, or
+    crawls to convergence through the line search. Which of the two depends on round-off
+    (measured: the one-element-at-a-time kernel failed at step 9; the lane kernel, whose sums
+    differ by ~1e-16, needs 15 iterations at step 8 instead of 3 with the retry)."""
     from fullfem.solve.newton import ConvergenceError
-    with pytest.raises(ConvergenceError, match="did not converge|line search"):
-        stretch_block((5, 50), "free", "auto", retry=False)
+    try:
+        _, recs = stretch_block((5, 50), "free", "auto", retry=False)
+    except ConvergenceError as e:
+        assert "did not converge" in str(e) or "line search" in str(e)
+        return
+    _, recs_retry = stretch_block((5, 50), "free", "auto")
+    assert max(r.iterations for r in recs) >= 3 * max(r.iterations for r in recs_retry)
 
 
 def test_newton_retries_accurately_after_stagnation():

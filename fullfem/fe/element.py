@@ -71,13 +71,16 @@ def _inv3_lanes(a, out, det):
 
 
 @njit(cache=True)
-def lane_scratch(W=LANES):
+def lane_scratch(W=LANES, want_K=True):
     """Work arrays of :func:`element_lanes` for ``W`` lanes (allocated once per task of
-    :func:`element_loop`)."""
+    :func:`element_loop`); without ``want_K`` the tangent's (E, A, T, Ke) are left out (size 1)."""
+    c = 3 if want_K else 1                   # tensor index range of the tangent's arrays
+    k = W if want_K else 1
     return (np.empty((8, 8, 3, W)), np.empty((8, 3, 3, W)), np.empty((8, W)), np.empty((3, 3, W)),
             np.empty((3, 3, W)), np.empty((3, 3, W)), np.empty((4, W)), np.empty((4, 4, W)),
-            np.empty((4, 3, 3, W)), np.empty((4, 3, 3, W)), np.empty((3, 3, W)), np.empty((3, 3, 3, 3, W)),
-            np.empty((8, 3, 3, 3, W)), np.empty((24, W)), np.empty((24, W)), np.empty((24, 24, W)),
+            np.empty((4, 3, 3, W)), np.empty((4 if want_K else 1, c, c, k)), np.empty((3, 3, W)),
+            np.empty((c, c, c, c, k)), np.empty((8 if want_K else 1, c, c, c, k)), np.empty((24, W)),
+            np.empty((24, W)), np.empty((8 * c, 8 * c, k)),
             np.empty((8, 3, W)), np.empty((8, 3, W)), np.empty((3, W)), np.empty((3, W)), np.empty((16, W)),
             np.empty(W, np.int64), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)))
 
@@ -374,10 +377,11 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
 
 @njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
-                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0):
+                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0, n_tasks=0):
     """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e],
     status[e], theta[e] (see :func:`element_one`), :data:`LANES` elements at a time
-    (:func:`element_lanes`) in at most :data:`MAX_TASKS` parallel tasks of contiguous elements.
+    (:func:`element_lanes`) in ``n_tasks`` parallel tasks of contiguous elements (0:
+    :data:`MAX_TASKS`; a few per thread balance the load, each allocates its work arrays).
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
     fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
@@ -385,9 +389,9 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     vol_mode 0: Q1/P0 mean dilatation, 1: full integration.
     """
     n_groups = (e1 - e0 + LANES - 1) // LANES
-    n_tasks = min(n_groups, MAX_TASKS)
+    n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
     for t in prange(n_tasks):
-        work = lane_scratch(LANES)            # once per task (~250 kB), not per element
+        work = lane_scratch(LANES, want_K)    # once per task (~250 kB with the tangent's)
         es = np.empty(LANES, np.int64)
         for gi in range(t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks):
             l0 = e0 + gi * LANES

@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from fullfem.fe.assembly import SparsityPattern, scatter_matrix, scatter_vector
@@ -251,7 +252,7 @@ class Problem:
             element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
                          self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
                          self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial,
-                         self._fib_mode, self._vol_mode)
+                         self._fib_mode, self._vol_mode, 2 * numba.get_num_threads())
             t1 = time.perf_counter()
             if want_K:
                 scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)

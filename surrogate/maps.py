@@ -8,6 +8,11 @@ every quantity multilinearly in the four coordinates (``scipy.interpolate.Regula
 P0, Vmax, Vopt and Pmax in their logarithm over temperature (Q10 scaling is exponential in T).
 Points outside the grid are refused.
 
+``BundleMap()`` loads the shipped map, ``data/studies/bundle_maps.csv`` (:data:`SHIPPED_MAP`):
+the quick preset's bundle (532 hexahedra, not mesh-converged) on the 648-point grid of
+``data/studies/maps.toml``, FE fits over the 20-50 ms window; README "Maps for whole-muscle use"
+gives its errors at held-out points.
+
 Examples
 --------
 >>> import numpy as np, pandas as pd
@@ -28,9 +33,12 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import RegularGridInterpolator
 
-from .params import ParameterError
+from .params import DATA_DIR, ParameterError
 
-__all__ = ["COORDS", "QUANTITIES", "BundleMap"]
+__all__ = ["COORDS", "QUANTITIES", "SHIPPED_MAP", "BundleMap"]
+
+#: the map made by ``python -m workflows.studies maps`` and shipped with the package
+SHIPPED_MAP = DATA_DIR / "studies" / "bundle_maps.csv"
 
 COORDS = ("slow_area_fraction", "activation_fast", "activation_slow", "temperature_C")
 QUANTITIES = ("P0_kPa", "Vmax_L0_per_s", "kc", "Vopt_L0_per_s", "Pmax_norm")
@@ -38,9 +46,11 @@ _LOG = {"P0_kPa", "Vmax_L0_per_s", "Vopt_L0_per_s", "Pmax_norm"}
 
 
 class BundleMap:
-    """Interpolant of a bundle map (a DataFrame or the path of ``bundle_maps.csv``)."""
+    """Interpolant of a bundle map (a DataFrame or the path of ``bundle_maps.csv``; default the
+    shipped map, :data:`SHIPPED_MAP`)."""
 
-    def __init__(self, table):
+    def __init__(self, table=None):
+        table = SHIPPED_MAP if table is None else table
         df = pd.read_csv(table) if isinstance(table, (str, Path)) else pd.DataFrame(table)
         missing = [c for c in COORDS + QUANTITIES if c not in df]
         if missing:

@@ -36,3 +36,20 @@ def test_grid_and_range_checks(tmp_path):
         m(0.5, 1.0, 1.0, [20.0, 40.0])
     df.to_csv(tmp_path / "bundle_maps.csv", index=False)
     assert BundleMap(tmp_path / "bundle_maps.csv")(0.5, 1.0, 1.0, 25.0)["kc"][0] == pytest.approx(1.5)
+
+
+def test_shipped_map():
+    """data/studies/bundle_maps.csv: the full grid, exact at its nodes, and the physics' trends."""
+    from surrogate.maps import SHIPPED_MAP
+    df = pd.read_csv(SHIPPED_MAP)
+    m = BundleMap()
+    assert tuple(a.size for a in m.axes) == (9, 3, 3, 8)
+    row = df.iloc[137]
+    got = m(*(row[c] for c in COORDS))
+    for q in QUANTITIES:
+        assert got[q][0] == pytest.approx(row[q], rel=1e-12)
+    s = np.linspace(0.0, 1.0, 11)
+    P0 = m(s, 1.0, 1.0, 12.0)["P0_kPa"]
+    assert np.all(np.diff(P0) < 0)                 # slow fibres are weaker (SPEC: 129.7 < 144.7 kPa)
+    V = m(0.519, 1.0, 1.0, [12.0, 25.0, 37.0])["Vmax_L0_per_s"]
+    assert np.all(np.diff(V) > 0)                  # Q10 > 1

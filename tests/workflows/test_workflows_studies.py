@@ -1,4 +1,5 @@
 """workflows.studies: the physiology sweeps, FE against the 1D model with the same physics."""
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -47,5 +48,9 @@ def test_map_grid_points_are_valid_configurations(tmp_path):
     cfg = _point_config(p)
     assert cfg.slow_area_fraction == 0.0 and cfg.activation == {"fast": 0.5, "slow": 1.0}
     assert cfg.temperature_C == 37.0
-    assert len(spec["slow_area_fraction"]) * len(spec["activation_fast"]) * len(spec["activation_slow"]) \
-        * len(spec["temperature_C"]) == 180 and len(spec["held_out"]) == 3
+    # the shipped map (data/studies/bundle_maps.csv) is the sweep of this file's grid
+    from surrogate.maps import COORDS, BundleMap
+    axes = BundleMap().axes
+    for c, a in zip(COORDS, axes):
+        np.testing.assert_array_equal(a, spec[c], err_msg=c)
+    assert len(spec["held_out"]) == 23 and all(len(h) == 4 for h in spec["held_out"])

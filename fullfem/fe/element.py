@@ -50,6 +50,15 @@ _LANE_MATH = {"contract"}
 
 
 @njit(cache=True, fastmath=_LANE_MATH)
+def _det3_lanes(a, det):
+    """det[w] = determinant of a[:, :, w]."""
+    for w in range(a.shape[2]):
+        det[w] = (a[0, 0, w] * (a[1, 1, w] * a[2, 2, w] - a[1, 2, w] * a[2, 1, w])
+                  + a[0, 1, w] * (a[1, 2, w] * a[2, 0, w] - a[1, 0, w] * a[2, 2, w])
+                  + a[0, 2, w] * (a[1, 0, w] * a[2, 1, w] - a[1, 1, w] * a[2, 0, w]))
+
+
+@njit(cache=True, fastmath=_LANE_MATH)
 def _inv3_lanes(a, out, det):
     """out[:, :, w] = inverse of a[:, :, w]; det[w] = its determinant."""
     for w in range(a.shape[2]):
@@ -133,7 +142,7 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                 for a in range(8):
                     for w in range(W):
                         Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
-        _inv3_lanes(Fw[q], Fi, detF)
+        _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
         for w in range(W):
             if detF[w] <= 0.0:
                 st[w] = 1

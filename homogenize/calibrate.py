@@ -145,10 +145,12 @@ def _fit_data(traces, fit_start_s):
 
 
 def _residual(model, data, dt_s):
+    # every load on the longest trace's time grid, in parallel: a shorter trace's grid is a
+    # prefix of it (np.arange), so each load's lengths are those of its own load clamp
+    t, lengths = model.load_clamp_lengths([d[0] for d in data], max(d[4] for d in data), dt_s)
     out = []
-    for p, ts, dL, scale, T in data:
-        d = model.load_clamp(p, duration_s=T, dt_s=dt_s)
-        L = np.interp(ts, d["time_s"].to_numpy(float), d["length_L0"].to_numpy(float))
+    for (p, ts, dL, scale, T), Lp in zip(data, lengths):
+        L = np.interp(ts, t, Lp)
         out.append((L[0] - L - dL) / (scale * math.sqrt(ts.size)))
     return np.concatenate(out)
 

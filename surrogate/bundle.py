@@ -38,6 +38,13 @@ class ProtocolError(RuntimeError):
     """A protocol could not be integrated (step failure, unreachable load)."""
 
 
+def _check_converged(what: str, t, failed: int) -> None:
+    """Raise :class:`ProtocolError` if a time-stepping kernel reports a failed step (>= 0)."""
+    if failed >= 0:
+        raise ProtocolError(f"{what}: step {failed} (t = {t[failed]:.6g} s) did not converge;"
+                            f" last converged state at t = {t[failed - 1]:.6g} s")
+
+
 class HillBundle:
     """N Hill units in parallel with area fractions ``area_fractions`` (sum 1).
 
@@ -253,9 +260,7 @@ class HillBundle:
                                              np.ascontiguousarray(target, float),
                                              np.ascontiguousarray(act, float), float(lf0),
                                              np.ascontiguousarray(lm0, float), self.P, self.phi, self.packed_matrix)
-        if failed >= 0:
-            raise ProtocolError(f"{what}: step {failed} (t = {t[failed]:.6g} s) did not converge;"
-                                f" last converged state at t = {t[failed - 1]:.6g} s")
+        _check_converged(what, t, failed)
         return self._frame(t, lf, s, us, lm, act)
 
     def _activation(self, t, onset_s, activation) -> np.ndarray:
@@ -308,6 +313,34 @@ class HillBundle:
                        f"load clamp p = {load_fraction}")
         df.attrs.update(protocol="load_clamp", load_fraction=load_fraction, P_iso_kPa=P_iso)
         return df
+
+    def load_clamp_lengths(self, load_fractions, duration_s: float = 0.1, dt_s: float = 1e-4,
+                           activation=None) -> tuple[np.ndarray, np.ndarray]:
+        """Length traces of :meth:`load_clamp` at several loads at once, computed in parallel
+        over the loads: ``(time_s (nt,), length_L0 (m, nt))``, row i equal to
+        ``load_clamp(load_fractions[i], duration_s, dt_s).length_L0`` bit for bit (the lean
+        path of a calibration's residuals, which need only the lengths).
+
+        Examples
+        --------
+        >>> from surrogate import load_parameter_set
+        >>> hb = HillBundle([load_parameter_set()["fast"]], [1.0])
+        >>> t, L = hb.load_clamp_lengths([0.3, 0.6], duration_s=0.01)
+        >>> bool((L[0] == hb.load_clamp(0.3, duration_s=0.01).length_L0.to_numpy()).all())
+        True
+        """
+        p = np.atleast_1d(np.asarray(load_fractions, float))
+        _positive(duration_s=duration_s, dt_s=dt_s, load_fraction=float(p.min()) if p.size else 1.0)
+        lm0, P_iso = self._start(activation)
+        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        n = t.size
+        targets = np.ascontiguousarray(np.repeat(p[:, None] * P_iso, n, axis=1))
+        lf, failed = timestep.run_many(t, np.full(n, timestep.MODE_STRESS), targets,
+                                       np.ascontiguousarray(self._held(n, activation), float), 1.0,
+                                       np.ascontiguousarray(lm0, float), self.P, self.phi, self.packed_matrix)
+        for pi, f in zip(p, failed):
+            _check_converged(f"load clamp p = {pi}", t, f)
+        return t, lf
 
     def isovelocity(self, V_L0_per_s: float, duration_s: float = 0.05, dt_s: float = 1e-4,
                     activation=None) -> pd.DataFrame:

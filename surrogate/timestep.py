@@ -9,7 +9,7 @@ bracketed Newton on the monotone bundle stress.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .hill import ce_update
 from .matrix1d import matrix_uniaxial
@@ -66,9 +66,10 @@ def solve_stretch_for_stress(target, lf_guess, lm_old, dt, a, P, phi, lm_new, un
         if step > 1e3:
             return hi, -1
     tol = 1e-12 * max(target, 1.0)
-    lf = hi
+    lf = hi                      # s, ds, ok (and lm_new, unit_stress) are those at hi already
     for it in range(1, 200):
-        s, ds, ok = bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress, mat)
+        if it > 1:
+            s, ds, ok = bundle_update(lf, lm_old, dt, a, P, phi, lm_new, unit_stress, mat)
         res = s - target
         if abs(res) <= tol and ok:
             return lf, it
@@ -133,3 +134,18 @@ def run(t, mode, target, act, lf0, lm0, P, phi, mat=np.zeros(3)):
             if it < 0:
                 return lf, stress, us, lm, i
     return lf, stress, us, lm, -1
+
+
+@njit(parallel=True, cache=True)
+def run_many(t, mode, targets, act, lf0, lm0, P, phi, mat=np.zeros(3)):
+    """:func:`run` for each row of ``targets`` (m, nt), in parallel over the rows (same time
+    grid, modes, activation and start). Returns the fibre stretches lf (m, nt) and each run's
+    failed step (m,) (-1 if none); each row equals :func:`run` of that row bit for bit."""
+    m, nt = targets.shape
+    lf = np.empty((m, nt))
+    failed = np.empty(m, np.int64)
+    for i in prange(m):
+        lfi, _, _, _, f = run(t, mode, targets[i], act, lf0, lm0, P, phi, mat)
+        lf[i] = lfi
+        failed[i] = f
+    return lf, failed

@@ -150,3 +150,20 @@ def test_bundle_validation_errors():
     b = HillBundle([f], [1.0])
     with pytest.raises(ProtocolError, match="eccentric limit"):
         b.steady_velocity(3 * f.P0_kPa)
+
+
+def test_load_clamp_lengths_equal_each_load_clamp_bit_for_bit():
+    """The batched, parallel length traces of a calibration's residuals are those of the
+    one-load protocol, with the matrix in parallel and per-unit activation too."""
+    from surrogate.params import load_parameter_set as lps
+    hb = mixed().with_matrix(lps().matrix)
+    loads = [0.05, 0.2, 0.45, 0.9]
+    for act in (None, {"fast": 0.6, "slow": 1.0}):
+        t, L = hb.load_clamp_lengths(loads, duration_s=0.02, dt_s=1e-4, activation=act)
+        assert L.shape == (len(loads), t.size)
+        for p, row in zip(loads, L):
+            df = hb.load_clamp(p, duration_s=0.02, dt_s=1e-4, activation=act)
+            assert np.array_equal(df.time_s.to_numpy(), t)
+            assert np.array_equal(df.length_L0.to_numpy(), row)
+    with pytest.raises(ParameterError, match="load_fraction"):
+        hb.load_clamp_lengths([0.3, -0.1])

@@ -14,8 +14,9 @@ Usage::
     python benchmarks/bundle_bench.py --preset coarse --loads 0.3 --solvers ''
     python benchmarks/bundle_bench.py --preset medium --loads '' --factor-compare
 
-Targets (issue 4, 2 cores): one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min,
-peak memory <= 2 GB. Output: ``benchmarks/out/bundle_bench.json``.
+Targets (2 cores): issue 4, one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min, peak
+memory <= 2 GB (met: 11-34 s, 202 s, 1.17 GB with PARDISO); issue 13, the curve <= 2 min (not
+met). Output: ``benchmarks/out/bundle_bench.json``.
 """
 from __future__ import annotations
 

@@ -297,6 +297,12 @@ class HillBundle:
         lm, _ = self.isometric_state(activation)
         return lm, self.isometric_stress(activation)
 
+    def _release(self, duration_s: float, dt_s: float, activation):
+        """``(t, lm0, P_iso)``: the uniform time grid of a release from the isometric state (s)
+        and that state's CE stretches and bundle stress (kPa)."""
+        lm0, P_iso = self._start(activation)
+        return np.arange(0.0, duration_s + 0.5 * dt_s, dt_s), lm0, P_iso
+
     def load_clamp(self, load_fraction: float, duration_s: float = 0.1, dt_s: float = 1e-4,
                    activation=None) -> pd.DataFrame:
         """Isometric-isotonic release at t = 0 to stress p P_iso, held for ``duration_s``.
@@ -305,8 +311,7 @@ class HillBundle:
         bundle stress. Column ``load_kPa`` is the prescribed stress.
         """
         _positive(duration_s=duration_s, dt_s=dt_s, load_fraction=load_fraction)
-        lm0, P_iso = self._start(activation)
-        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        t, lm0, P_iso = self._release(duration_s, dt_s, activation)
         n = t.size
         target = np.full(n, load_fraction * P_iso)
         df = self._run(t, np.full(n, timestep.MODE_STRESS), target, self._held(n, activation), 1.0, lm0,
@@ -331,8 +336,7 @@ class HillBundle:
         """
         p = np.atleast_1d(np.asarray(load_fractions, float))
         _positive(duration_s=duration_s, dt_s=dt_s, load_fraction=float(p.min()) if p.size else 1.0)
-        lm0, P_iso = self._start(activation)
-        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        t, lm0, P_iso = self._release(duration_s, dt_s, activation)
         n = t.size
         targets = np.ascontiguousarray(np.repeat(p[:, None] * P_iso, n, axis=1))
         lf, failed = timestep.run_many(t, np.full(n, timestep.MODE_STRESS), targets,
@@ -346,8 +350,7 @@ class HillBundle:
                     activation=None) -> pd.DataFrame:
         """Shortening at constant velocity V (L0/s) from the isometric steady state at t = 0."""
         _positive(duration_s=duration_s, dt_s=dt_s)
-        lm0, P_iso = self._start(activation)
-        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        t, lm0, P_iso = self._release(duration_s, dt_s, activation)
         n = t.size
         df = self._run(t, np.zeros(n), 1.0 - V_L0_per_s * t, self._held(n, activation), 1.0, lm0,
                        f"isovelocity V = {V_L0_per_s}")

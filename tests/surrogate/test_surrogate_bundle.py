@@ -155,8 +155,7 @@ def test_bundle_validation_errors():
 def test_load_clamp_lengths_equal_each_load_clamp_bit_for_bit():
     """The batched, parallel length traces of a calibration's residuals are those of the
     one-load protocol, with the matrix in parallel and per-unit activation too."""
-    from surrogate.params import load_parameter_set as lps
-    hb = mixed().with_matrix(lps().matrix)
+    hb = mixed().with_matrix(PS.matrix)
     loads = [0.05, 0.2, 0.45, 0.9]
     for act in (None, {"fast": 0.6, "slow": 1.0}):
         t, L = hb.load_clamp_lengths(loads, duration_s=0.02, dt_s=1e-4, activation=act)

@@ -176,7 +176,6 @@ class Problem:
         self.theta = np.ones(m)
         self.f_elem = np.zeros((m, 24))        # element internal nodal forces, nN
         # work buffers
-        self._data = np.zeros(self.pattern.nnz)
         self._Ke = np.zeros((min(self.chunk, m), 24, 24))
         self._fe = np.zeros((m, 24))
         self._lm_trial = self.lm.copy()
@@ -234,16 +233,18 @@ class Problem:
     def assemble(self, U, dt, act, want_K=True):
         """Internal forces and tangent at U with the committed CE state.
 
-        Returns ``(f_eq (n_eq,) nN, data (nnz,) nN/um or None, ok)``; ``data`` is a work
-        buffer overwritten by the next call with ``want_K``. Trial CE state, Gauss-point
+        Returns ``(f_eq (n_eq,) nN, data nN/um or None, ok)``; ``data`` is a fresh tangent
+        buffer in the layout of the current free partition: the free-free block's CSR data,
+        then the free-prescribed block's, then one slot that collects the prescribed rows
+        (the element matrices are scattered straight into it). Trial CE state, Gauss-point
         data and nodal forces are kept in the trial buffers; ``last_assembly_s`` holds the
         call's wall time split into the element kernel and the (serial) scatter, s.
         """
         m = self.mesh.n_elements
         u = np.ascontiguousarray(self.node_displacements(U))
-        data = self._data
         if want_K:
-            data[:] = 0.0
+            emap, n_ff, n_fp = self._free_partition()[5]
+            data = np.zeros(n_ff + n_fp + 1)       # [free-free | free-prescribed | the rest]
         step = self.chunk if want_K else m
         t_kernel = t_scatter = 0.0
         for e0 in range(0, m, step):
@@ -255,7 +256,7 @@ class Problem:
                          self._fib_mode, self._vol_mode, 2 * numba.get_num_threads())
             t1 = time.perf_counter()
             if want_K:
-                scatter_matrix(self._Ke, self.pattern.elem_map, e0, e1, data)
+                scatter_matrix(self._Ke, emap, e0, e1, data)
             t_kernel += t1 - t0
             t_scatter += time.perf_counter() - t1
         t1 = time.perf_counter()
@@ -278,7 +279,12 @@ class Problem:
             nodes, rank = np.unique(rep // 3, return_inverse=True)
             nn = NearNull(np.ascontiguousarray(B[free]), 3 * rank + rep % 3, 3 * nodes.size,
                           np.ascontiguousarray(self.mesh.nodes[rep // 3]))
-            self._partition = (key, free, pres, ff, fp, nn)
+            # element entry -> its slot in the tangent buffer [K_ff data | K_fp data | one slot
+            # collecting the prescribed rows], so the scatter fills both blocks directly
+            slot = np.full(self.pattern.nnz, ff[2].size + fp[2].size, np.int32)
+            slot[ff[2]] = np.arange(ff[2].size, dtype=np.int32)
+            slot[fp[2]] = ff[2].size + np.arange(fp[2].size, dtype=np.int32)
+            self._partition = (key, free, pres, ff, fp, nn, (slot[self.pattern.elem_map], ff[2].size, fp[2].size))
         return self._partition[1:]
 
     # -- load step -------------------------------------------------------------------
@@ -302,7 +308,7 @@ class Problem:
             raise ProblemError(f"dt = {dt!r} s must be positive")
         import scipy.sparse as sp
         act = self._activation(activation)
-        free, presc, ff, fp, B = self._free_partition()
+        free, presc, ff, fp, B, _ = self._free_partition()
         bc = self.dofs
         U0 = (self.U if U_guess is None else np.asarray(U_guess, np.float64)).copy()
         dU_presc = bc.value[presc] - U0[presc]
@@ -313,9 +319,9 @@ class Problem:
             f_eq, data, ok = self.assemble(U, dt, act, want_K)
             R = f_eq[free] - bc.f_ext[free]
             K = Kfp = None
-            if want_K:
-                K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(nf, nf))
-                Kfp = sp.csr_matrix((data[fp[2]], fp[1], fp[0]), shape=(nf, npr))
+            if want_K:                       # views of the fresh tangent buffer: no copies
+                K = sp.csr_matrix((data[:ff[2].size], ff[1], ff[0]), shape=(nf, nf))
+                Kfp = sp.csr_matrix((data[ff[2].size:-1], fp[1], fp[0]), shape=(nf, npr))
             with np.errstate(over="ignore", invalid="ignore"):   # a wild line-search trial
                 ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
                 ok = ok and bool(np.isfinite(ref) and np.isfinite(np.linalg.norm(R)))
@@ -396,10 +402,10 @@ class Problem:
         committed state is not changed.
         """
         import scipy.sparse as sp
-        free, _, ff, _, nn = self._free_partition()
+        free, _, ff, _, nn, _ = self._free_partition()
         self._guess_ce_state(dt)
         _, data, _ = self.assemble(self.U, dt, self._activation(activation))
-        return sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size)), nn
+        return sp.csr_matrix((data[:ff[2].size], ff[1], ff[0]), shape=(free.size, free.size)), nn
 
     # -- solver and clock ----------------------------------------------------------------
     def factor_tangent(self, dt: float, activation=1.0):

@@ -25,14 +25,10 @@ def uniaxial_problem(n=(2, 2, 2), size=(20.0, 20.0, 40.0), solver="superlu", str
 
 def block_tangent(n=(8, 8, 12)):
     """Free-free tangent of an active block clamped at z = 0 with a force-controlled rigid grip, and its NearNull."""
-    import scipy.sparse as sp
     mesh = block_mesh(40.0, 40.0, 60.0, *n)
     bc = DofMap(mesh.n_nodes)
     bc.fix(mesh.nodes_where(2, 0.0))
     grip = bc.rigid_section(mesh.nodes_where(2, 60.0), axis=2, fix_lateral=True)
     prob = Problem(mesh, bc, matrix=spec_matrix(), fibre_params=[FAST], fibre_of=0)
     prob.set_force(grip, 0.0)                  # force control: the grip's axial equation is free
-    free, presc, ff, fp, nn = prob._free_partition()
-    _, data, _ = prob.assemble(prob.U, 1e-3, prob._activation(1.0))
-    K = sp.csr_matrix((data[ff[2]], ff[1], ff[0]), shape=(free.size, free.size))
-    return K, nn
+    return prob.tangent(1e-3, 1.0)

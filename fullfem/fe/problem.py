@@ -287,6 +287,14 @@ class Problem:
             self._partition = (key, free, pres, ff, fp, nn, (slot[self.pattern.elem_map], ff[2].size, fp[2].size))
         return self._partition[1:]
 
+    def _tangent_blocks(self, data):
+        """The free-free and free-prescribed tangent blocks (CSR, nN/um) of an :meth:`assemble`
+        buffer: views of it, no copies."""
+        import scipy.sparse as sp
+        free, presc, ff, fp, _, (_, n_ff, _) = self._free_partition()
+        return (sp.csr_matrix((data[:n_ff], ff[1], ff[0]), shape=(free.size, free.size)),
+                sp.csr_matrix((data[n_ff:-1], fp[1], fp[0]), shape=(free.size, presc.size)))
+
     # -- load step -------------------------------------------------------------------
     def step(self, dt: float, activation=0.0, *, commit: bool = True, rtol: float = 1e-8,
              utol: float = 1e-4, max_iter: int = 25, U_guess=None) -> StepResult:
@@ -306,22 +314,20 @@ class Problem:
         """
         if not (np.isfinite(dt) and dt > 0):
             raise ProblemError(f"dt = {dt!r} s must be positive")
-        import scipy.sparse as sp
         act = self._activation(activation)
-        free, presc, ff, fp, B, _ = self._free_partition()
+        free, presc, _, _, B, _ = self._free_partition()
         bc = self.dofs
         U0 = (self.U if U_guess is None else np.asarray(U_guess, np.float64)).copy()
         dU_presc = bc.value[presc] - U0[presc]
         self._guess_ce_state(dt)
-        nf, npr = free.size, presc.size
+        nf = free.size
 
         def evaluate(U, want_K):
             f_eq, data, ok = self.assemble(U, dt, act, want_K)
             R = f_eq[free] - bc.f_ext[free]
             K = Kfp = None
-            if want_K:                       # views of the fresh tangent buffer: no copies
-                K = sp.csr_matrix((data[:ff[2].size], ff[1], ff[0]), shape=(nf, nf))
-                Kfp = sp.csr_matrix((data[ff[2].size:-1], fp[1], fp[0]), shape=(nf, npr))
+            if want_K:
+                K, Kfp = self._tangent_blocks(data)
             with np.errstate(over="ignore", invalid="ignore"):   # a wild line-search trial
                 ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
                 ok = ok and bool(np.isfinite(ref) and np.isfinite(np.linalg.norm(R)))
@@ -401,11 +407,10 @@ class Problem:
         (rigid-body modes, node blocking, coordinates) the linear solvers take. The
         committed state is not changed.
         """
-        import scipy.sparse as sp
-        free, _, ff, _, nn, _ = self._free_partition()
+        nn = self._free_partition()[4]
         self._guess_ce_state(dt)
         _, data, _ = self.assemble(self.U, dt, self._activation(activation))
-        return sp.csr_matrix((data[:ff[2].size], ff[1], ff[0]), shape=(free.size, free.size)), nn
+        return self._tangent_blocks(data)[0], nn
 
     # -- solver and clock ----------------------------------------------------------------
     def factor_tangent(self, dt: float, activation=1.0):

@@ -148,7 +148,7 @@ def p_pe(lf, p):
 
 @njit(cache=True)
 def _ce_residual(x, c, lm_old, dt, a, p):
-    """R(x) = P_SE - P_CE at CE increment x = lm - lm_old, and dP_SE/dls, dP_CE/dx."""
+    """R(x) = P_SE - P_CE at CE increment x = lm - lm_old, and dP_SE/dls, dP_CE/dx, P_SE."""
     k = p[K]
     se, dse = p_se((c - x) / k, p)
     fl, dfl = f_l(lm_old + x, p)
@@ -156,7 +156,31 @@ def _ce_residual(x, c, lm_old, dt, a, p):
     ap0 = a * p[P0]
     ce = ap0 * fl * fv
     dce = ap0 * (dfl * fv + fl * dfv / dt)
-    return se - ce, dse, dce
+    return se - ce, dse, dce, se
+
+
+# exp((1 - y^2) / 2) >= _FL_FLOOR for 0 < y <= 3: a lower bound of f_l / y there
+_FL_FLOOR = 0.0183
+
+
+@njit(cache=True)
+def _surely_root_below_slack(xhi, c, lm_old, dt, a, p):
+    """True when bounds without exp show R(xhi) < 0 (the CE outpulls the just-slack SE), so
+    ce_increment can skip evaluating R there; False means: evaluate it."""
+    k = p[K]
+    d = (c - xhi) / k - 1.0                  # SE strain at xhi: 0 up to round-off
+    y = (lm_old + xhi - p[LMIN]) / (p[LOPT] - p[LMIN])
+    if not (d < 1e-6 and 0.0 < y <= 3.0):
+        return False
+    r = xhi / dt
+    if r > 0.0:
+        fv_lo = 1.0                          # eccentric branch: f_v >= 1
+    elif r > p[RMAX]:
+        fv_lo = (1.0 - r / p[RMAX]) / (1.0 + p[KC])
+    else:
+        return False
+    se_hi = p[BETA] * (2.0 * p[ALPHA] * max(d, 0.0) + 1e-15)   # P_SE(1 + d), round-off included
+    return 0.5 * a * p[P0] * _FL_FLOOR * y * fv_lo > se_hi
 
 
 @njit(cache=True)
@@ -210,8 +234,11 @@ def ce_increment(lf, lm_old, dt, a, p, x_guess=math.nan):
     xhi = c - k                          # SE at its slack length
     if xlo >= xhi:                       # SE slack even at maximal shortening
         return xlo, pe, dpe, 0
-    rhi, dse, dce = _ce_residual(xhi, c, lm_old, dt, a, p)
-    if rhi >= 0.0:                       # a f_l = 0: limit a -> 0+, SE just slack
+    # R(xhi) >= 0 (a f_l = 0: no root; the limit a -> 0+, SE just slack), tested exactly where
+    # cheap bounds leave it open
+    if a <= 0.0 or lm_old + xhi <= p[LMIN]:
+        return xhi, pe, dpe, 0
+    if not _surely_root_below_slack(xhi, c, lm_old, dt, a, p) and _ce_residual(xhi, c, lm_old, dt, a, p)[0] >= 0.0:
         return xhi, pe, dpe, 0
     # Start from the guess, the isometric (x = 0) or the bracket midpoint.
     if xlo < x_guess < xhi:
@@ -223,9 +250,11 @@ def ce_increment(lf, lm_old, dt, a, p, x_guess=math.nan):
     it = 0
     converged = False
     tol = RES_TOL * p[P0]
+    evaluated = False                    # R and its derivatives are those of the last x
     while it < MAX_ITER:
         it += 1
-        res, dse, dce = _ce_residual(x, c, lm_old, dt, a, p)
+        res, dse, dce, se_stress = _ce_residual(x, c, lm_old, dt, a, p)
+        evaluated = True
         if abs(res) <= tol:
             converged = True
             break
@@ -241,9 +270,10 @@ def ce_increment(lf, lm_old, dt, a, p, x_guess=math.nan):
         if not (lo < xn < hi):
             xn = 0.5 * (lo + hi)
         x = xn
-    se, dse, dce = _ce_residual(x, c, lm_old, dt, a, p)
+        evaluated = False
+    if not evaluated:
+        res, dse, dce, se_stress = _ce_residual(x, c, lm_old, dt, a, p)
     # Series stiffness of SE (d P_SE/d lf = dse (1+k)/k) and CE (dce): consistent tangent.
-    se_stress = p_se((c - x) / k, p)[0]
     if dse <= 0.0:
         dser = 0.0
     else:

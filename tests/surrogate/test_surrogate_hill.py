@@ -122,6 +122,29 @@ def test_ce_update_solution_is_unique(t):
 
 
 @pytest.mark.parametrize("t", TYPES)
+def test_slack_end_bound_only_skips_where_the_residual_is_negative(t):
+    """ce_increment skips evaluating R at the SE's slack end only where bounds without exp prove
+    R < 0 there; wherever it skips, the exact R is negative (random inputs, passive and
+    near-passive points among them), and the bound does skip at ordinary active states."""
+    p = PS[t].packed()
+    k = PS[t].k
+    lf, lmo, dt, a = random_inputs(20_000, seed=11)
+    a = np.where(np.arange(a.size) % 10 == 0, 1e-300, a)
+    n_skip = 0
+    for i in range(lf.size):
+        c = (1 + k) * lf[i] - lmo[i]
+        xhi = c - k
+        if xhi <= p[3] * dt[i] or lmo[i] + xhi <= PS[t].lambda_min:
+            continue
+        if hill._surely_root_below_slack(xhi, c, lmo[i], dt[i], a[i], p):
+            n_skip += 1
+            assert hill._ce_residual(xhi, c, lmo[i], dt[i], a[i], p)[0] < 0.0, i
+    assert n_skip >= 0.5 * lf.size
+    lm_iso = hill.isometric_equilibrium(p)[0]
+    assert hill._surely_root_below_slack(1.3 - lm_iso - k, 1.3 - lm_iso, lm_iso, 1e-3, 1.0, p)
+
+
+@pytest.mark.parametrize("t", TYPES)
 def test_ce_update_special_cases(t):
     f = PS[t]
     p = f.packed()

@@ -2,10 +2,12 @@
 
 The pattern (``indptr``, ``indices``) lives on equations (see :mod:`fullfem.fe.dofs`);
 ``elem_map[e, r, c]`` is the position in ``data`` of element e's entry (r, c)
-(element dof r = 3 a + i). Every Newton iteration the element matrices of a chunk
-of elements are computed in parallel into an (chunk, 24, 24) buffer
-(:func:`fullfem.fe.element.element_loop`) and then added into ``data`` by a serial
-scatter, so there are no races and no COO build and sort per iteration.
+(element dof r = 3 a + i). Every Newton iteration the element kernel adds each element
+matrix straight into ``data`` (:func:`fullfem.fe.element.element_scatter_loop`): the elements
+are cut into contiguous chunks, coloured so that chunks of one colour share no node and no
+rigid-section equation (:func:`scatter_chunks`); the chunks of a colour run in parallel
+without races, each in element order (cache locality of ``data``). No COO build and sort,
+no element-matrix buffer.
 
 Examples
 --------
@@ -114,15 +116,47 @@ def _elem_map(conn, nd2eq, indptr, indices, out):
                 out[e, r, c] = lo
 
 
-@njit(cache=True)
-def scatter_matrix(Ke, emap, e0, e1, data):
-    """data[emap[e]] += Ke[e - e0] for e0 <= e < e1 (serial: no races)."""
-    for e in range(e0, e1):
-        k = Ke[e - e0]
-        mp = emap[e]
-        for r in range(24):
-            for c in range(24):
-                data[mp[r, c]] += k[r, c]
+def scatter_chunks(conn, n_nodes, shared_eq=None, n_chunks=16):
+    """Element chunks and their colouring for :func:`fullfem.fe.element.element_scatter_loop`.
+
+    The elements are cut, in their order, into ``n_chunks`` contiguous ranges; two chunks
+    conflict where they share a node or an equation of ``shared_eq`` (element -> equations of
+    several nodes, e.g. a rigid section's, as an (m, k) array, -1 padded), and are coloured
+    greedily so that chunks of one colour never write the same matrix entry. Element orders
+    with locality (layers, as every mesh generator here makes) give two or three colours.
+
+    Returns ``(chunk_ptr, chunks, colour_ptr)``: chunk c holds elements
+    ``chunk_ptr[c]:chunk_ptr[c + 1]``; ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` are those of
+    colour g.
+
+    >>> from fullfem.mesh.hexmesh import block_mesh
+    >>> m = block_mesh(1, 1, 4, 2, 2, 8)                  # 8 layers of 4 elements
+    >>> ptr, chunks, cptr = scatter_chunks(m.hexes, m.n_nodes, n_chunks=4)
+    >>> ptr.tolist(), chunks.tolist(), cptr.tolist()      # slabs of two layers, alternating
+    ([0, 8, 16, 24, 32], [0, 2, 1, 3], [0, 2, 4])
+    """
+    conn = np.asarray(conn, np.int64)
+    m = conn.shape[0]
+    n_chunks = max(1, min(int(n_chunks), m))
+    chunk_ptr = np.linspace(0, m, n_chunks + 1).round().astype(np.int64)
+    chunk_of = np.repeat(np.arange(n_chunks), np.diff(chunk_ptr))
+    res = conn
+    if shared_eq is not None and shared_eq.size:
+        res = np.hstack([conn, np.where(shared_eq >= 0, n_nodes + shared_eq, -1)])
+    pairs = np.unique(res * n_chunks + chunk_of[:, None])
+    pairs = pairs[pairs >= 0]
+    r, c = pairs // n_chunks, pairs % n_chunks
+    colour = np.full(n_chunks, -1, np.int64)
+    by_chunk = np.argsort(c, kind="stable")
+    ptr = np.searchsorted(c[by_chunk], np.arange(n_chunks + 1))
+    for ch in range(n_chunks):
+        mine = r[by_chunk[ptr[ch]:ptr[ch + 1]]]
+        near = np.unique(c[np.isin(r, mine)])
+        used = set(colour[near[near != ch]].tolist())
+        colour[ch] = next(k for k in range(n_chunks + 1) if k not in used)
+    chunks = np.argsort(colour, kind="stable").astype(np.int64)
+    colour_ptr = np.searchsorted(colour[chunks], np.arange(colour.max() + 2)).astype(np.int64)
+    return chunk_ptr, chunks, colour_ptr
 
 
 @njit(cache=True)

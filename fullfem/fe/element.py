@@ -44,12 +44,13 @@ N_GP_OUT = 3
 # LLVM unrolls the lane loops fully and then leaves them scalar. The matrix-law and CE point
 # functions are called lane by lane.
 LANES = 32
-# lane kernels: contract a*b+c into FMAs (results change by ~1e-14 relative; no other fast-math
-# assumption, so NaN and inf still propagate to the status checks)
-_LANE_MATH = {"contract"}
+# No fast-math, not even FMA contraction: with it the compiled lane kernel rounded differently
+# when freshly compiled and when loaded from numba's cache (element forces by ~1e-12 relative),
+# so results depended on the state of the cache (a Dask worker compiling afresh against a serial
+# run reading the cache); contraction was worth 5-7 % of a tangent evaluation.
 
 
-@njit(cache=True, fastmath=_LANE_MATH)
+@njit(cache=True)
 def _det3_lanes(a, det):
     """det[w] = determinant of a[:, :, w]."""
     for w in range(a.shape[2]):
@@ -58,7 +59,7 @@ def _det3_lanes(a, det):
                   + a[0, 2, w] * (a[1, 0, w] * a[2, 1, w] - a[1, 1, w] * a[2, 0, w]))
 
 
-@njit(cache=True, fastmath=_LANE_MATH)
+@njit(cache=True)
 def _inv3_lanes(a, out, det):
     """out[:, :, w] = inverse of a[:, :, w]; det[w] = its determinant."""
     for w in range(a.shape[2]):
@@ -80,6 +81,23 @@ def _inv3_lanes(a, out, det):
 
 
 @njit(cache=True)
+def _add_lane_matrix(Ke, w, sl, data):
+    """data[sl[r, c]] += K[r, c] for lane w of the upper block triangle ``Ke`` (blocks a <= b of
+    node pairs, the diagonal ones symmetric), K its symmetric completion; ``sl`` sends the
+    prescribed rows to one slot that collects them."""
+    for a in range(8):
+        for i in range(3):
+            for k in range(3):
+                data[sl[3 * a + i, 3 * a + k]] += Ke[3 * a + i, 3 * a + k, w]
+        for b in range(a + 1, 8):
+            for i in range(3):
+                for k in range(3):
+                    x = Ke[3 * a + i, 3 * b + k, w]
+                    data[sl[3 * a + i, 3 * b + k]] += x
+                    data[sl[3 * b + k, 3 * a + i]] += x
+
+
+@njit(cache=True)
 def lane_scratch(W=LANES, want_K=True):
     """Work arrays of :func:`element_lanes` for ``W`` lanes (allocated once per task of
     :func:`element_loop`); without ``want_K`` the tangent's (E, A, T, Ke) are left out (size 1)."""
@@ -94,14 +112,17 @@ def lane_scratch(W=LANES, want_K=True):
             np.empty(W, np.int64), np.empty(4), np.empty((4, 4)), np.empty(4), np.empty((4, 4)))
 
 
-@njit(cache=True, fastmath=_LANE_MATH)
+@njit(cache=True)
 def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act,
                   lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out, theta_out,
-                  work):
+                  work, slot, data):
     """Elements ``es[0:nl]`` at once (nl <= W, the lanes of ``work``; padding lanes repeat the last
-    element and are not written): fe_out[e], Ke_out[e - e_K0] (if want_K), lm_new[e], gp_out[e],
-    status_out[e], theta_out[e]; arguments as in :func:`element_loop` and :func:`element_one`
-    (``fib_mode`` applies where ``fib_of[e] >= 0``)."""
+    element and are not written): fe_out[e], lm_new[e], gp_out[e], status_out[e], theta_out[e] and,
+    if want_K, the element matrix: into Ke_out[e - e_K0], or, where ``slot`` has rows, added
+    straight into ``data[slot[e, r, c]]`` (the caller keeps elements that share a slot out of
+    concurrent calls); arguments as in :func:`element_loop`,
+    :func:`element_scatter_loop` and :func:`element_one` (``fib_mode`` applies where
+    ``fib_of[e] >= 0``)."""
     W = work[0].shape[3]
     (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
      g1, H1, sg, sh) = work
@@ -160,7 +181,7 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
             status_out[e] = 1
             theta_out[e] = theta[w]
             fe_out[e, :] = 0.0
-            if want_K:
+            if want_K and slot.shape[0] == 0:
                 Ke_out[e - e_K0, :, :] = 0.0
         return
     for w in range(W):
@@ -322,18 +343,26 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
             for c in range(r // 3 * 3, 24):
                 for w in range(W):
                     Ke[r, c, w] += ij[w] * G[r, w] * G[c, w]
+    if want_K:                         # diagonal blocks: the lower triangle mirrored (exact symmetry)
+        for a in range(8):
+            for i in range(3):
+                for k in range(i + 1, 3):
+                    for w in range(W):
+                        Ke[3 * a + i, 3 * a + k, w] = Ke[3 * a + k, 3 * a + i, w]
     for w in range(nl):                # scatter the lanes out
         e = es[w]
         status_out[e] = st[w]
         theta_out[e] = theta[w]
         if st[w] == 1:
             fe_out[e, :] = 0.0
-            if want_K:
+            if want_K and slot.shape[0] == 0:
                 Ke_out[e - e_K0, :, :] = 0.0
             continue
         for r in range(24):
             fe_out[e, r] = fe[r, w]
-        if want_K:
+        if want_K and slot.shape[0] > 0:
+            _add_lane_matrix(Ke, w, slot[e], data)
+        elif want_K:
             Ko = Ke_out[e - e_K0]
             for a in range(8):
                 for b in range(a, 8):
@@ -380,7 +409,8 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
                   np.zeros(1, np.int64), np.full(1, law), mp.reshape(1, -1), fib, fp.reshape(1, -1),
                   has_fib if has_fib else 1, n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8), dt,
                   want_K, vol_mode, fe.reshape(1, 24), Ke.reshape(1, 24, 24), 0, lm_new.reshape(1, 8),
-                  gp_out.reshape(1, 8, -1), st, th, lane_scratch(1))
+                  gp_out.reshape(1, 8, -1), st, th, lane_scratch(1), np.zeros((0, 24, 24), np.int32),
+                  np.zeros(0))
     return st[0], th[0]
 
 
@@ -399,6 +429,8 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     """
     n_groups = (e1 - e0 + LANES - 1) // LANES
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
+    no_slots = np.zeros((0, 24, 24), np.int32)    # element matrices go to Ke
+    no_data = np.zeros(0)
     for t in prange(n_tasks):
         work = lane_scratch(LANES, want_K)    # once per task (~250 kB with the tangent's)
         es = np.empty(LANES, np.int64)
@@ -408,4 +440,36 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
             for w in range(nl):
                 es[w] = l0 + w
             element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0,
-                          act, lm_old, dt, want_K, vol_mode, fe, Ke, e0, lm_new, gp_out, status, theta, work)
+                          act, lm_old, dt, want_K, vol_mode, fe, Ke, e0, lm_new, gp_out, status, theta, work,
+                          no_slots, no_data)
+
+
+@njit(parallel=True, cache=True)
+def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
+                         fib_par, n0, act, lm_old, dt, fe, lm_new, gp_out, status, theta, fib_mode, vol_mode, slot,
+                         data):
+    """Forces and tangent of every element, the element matrices added straight into the sparse
+    matrix data: data[slot[e, r, c]] += K_e[r, c], no (m, 24, 24) buffer (the entries nobody
+    needs, e.g. the prescribed rows, may all go to one last slot of data: its value is then
+    meaningless, as chunks of a colour add to it concurrently).
+
+    Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
+    ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
+    :data:`LANES` elements at a time in element order), the colours one after the other. Chunks
+    of one colour must never share a slot but that last one (:func:`fullfem.fe.assembly.scatter_chunks`),
+    so every other entry of data is summed in the same order whatever the thread count.
+    fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
+    """
+    no_Ke = np.zeros((0, 24, 24))                 # element matrices go to data
+    for g in range(colour_ptr.size - 1):
+        for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
+            ch = chunks[colour_ptr[g] + j]
+            work = lane_scratch(LANES, True)
+            es = np.empty(LANES, np.int64)
+            for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], LANES):
+                nl = min(LANES, chunk_ptr[ch + 1] - l0)
+                for w in range(nl):
+                    es[w] = l0 + w
+                element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode,
+                              n0, act, lm_old, dt, True, vol_mode, fe, no_Ke, 0, lm_new, gp_out, status, theta,
+                              work, slot, data)

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fullfem.fe.assembly import SparsityPattern, scatter_matrix, scatter_vector
+from fullfem.fe.assembly import SparsityPattern, scatter_chunks, scatter_vector
 from fullfem.fe.dofs import DofMap, RigidSection
-from fullfem.fe.element import DEFAULT_VOLUMETRIC, N_GP_OUT, VOLUMETRIC, element_loop
+from fullfem.fe.element import DEFAULT_VOLUMETRIC, N_GP_OUT, VOLUMETRIC, element_loop, element_scatter_loop
 from fullfem.fe.material import DEFAULT_FIBRE_STRETCH, FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
 from fullfem.mesh.hex8 import DN_GAUSS
 from fullfem.mesh.hexmesh import Mesh
@@ -101,7 +101,6 @@ class Problem:
     lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
     linear_solver : 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solve.linear`) or a
         :class:`fullfem.solve.linear.LinearSolver`
-    chunk : elements per parallel batch of element matrices (memory: chunk * 4.6 kB)
     fibre_stretch : 'full' (SPEC section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
         coupled fibres) or 'isochoric' (sqrt(n0.C~n0), see :mod:`fullfem.fe.material`)
     volumetric : 'mean_dilatation' (Q1/P0, Simo-Taylor-Pister; default, like FEBio's three-field
@@ -110,7 +109,7 @@ class Problem:
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
-                 fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto", chunk=4096,
+                 fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto",
                  fibre_stretch=DEFAULT_FIBRE_STRETCH, volumetric=DEFAULT_VOLUMETRIC):
         self.mesh = mesh
         m = mesh.n_elements
@@ -160,7 +159,6 @@ class Problem:
         self.lm = np.ascontiguousarray(np.broadcast_to(np.asarray(lm0, np.float64), (m, 8))).copy()
         self.time = 0.0
         self.linear_solver = make_linear_solver(linear_solver)
-        self.chunk = int(chunk)
         ta = time.perf_counter()
         self.pattern = SparsityPattern(mesh.hexes, dofmap.nd2eq, dofmap.n_eq)
         self.t_pattern = time.perf_counter() - ta
@@ -176,8 +174,8 @@ class Problem:
         self.theta = np.ones(m)
         self.f_elem = np.zeros((m, 24))        # element internal nodal forces, nN
         # work buffers
-        self._Ke = np.zeros((min(self.chunk, m), 24, 24))
         self._fe = np.zeros((m, 24))
+        self._no_Ke = np.zeros((0, 24, 24))   # residual-only kernel calls write no element matrix
         self._lm_trial = self.lm.copy()
         self._lm_rate = np.zeros((m, 8))     # CE stretch rate of the last committed step, 1/s
         #: callables ``hook(dt_s, record, wall_s)`` run after every step attempt (``record``: its
@@ -235,33 +233,30 @@ class Problem:
 
         Returns ``(f_eq (n_eq,) nN, data nN/um or None, ok)``; ``data`` is a fresh tangent
         buffer in the layout of the current free partition: the free-free block's CSR data,
-        then the free-prescribed block's, then one slot that collects the prescribed rows
-        (the element matrices are scattered straight into it). Trial CE state, Gauss-point
+        then the free-prescribed block's, then one slot that collects the prescribed rows (the
+        element kernel adds the element matrices straight into it, chunk by chunk). Trial CE state, Gauss-point
         data and nodal forces are kept in the trial buffers; ``last_assembly_s`` holds the
-        call's wall time split into the element kernel and the (serial) scatter, s.
+        call's wall time split into the element kernel (with the matrix scatter) and the
+        (serial) scatter of the nodal forces, s.
         """
-        m = self.mesh.n_elements
         u = np.ascontiguousarray(self.node_displacements(U))
+        args = (self.mat_of, self.mat_law, self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm,
+                float(dt))
+        trial = (self._fe, self._lm_trial, self._gp_trial, self._status, self._theta_trial)
+        t0 = time.perf_counter()
         if want_K:
-            emap, n_ff, n_fp = self._free_partition()[5]
+            slot, n_ff, n_fp, chunk_ptr, chunks, colour_ptr = self._free_partition()[5]
             data = np.zeros(n_ff + n_fp + 1)       # [free-free | free-prescribed | the rest]
-        step = self.chunk if want_K else m
-        t_kernel = t_scatter = 0.0
-        for e0 in range(0, m, step):
-            e1 = min(e0 + step, m)
-            t0 = time.perf_counter()
-            element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, e0, e1, self.mat_of, self.mat_law,
-                         self.mat_par, self.fib_of, self.fib_par, self.n0, act, self.lm, float(dt), want_K,
-                         self._fe, self._Ke, self._lm_trial, self._gp_trial, self._status, self._theta_trial,
-                         self._fib_mode, self._vol_mode, 2 * numba.get_num_threads())
-            t1 = time.perf_counter()
-            if want_K:
-                scatter_matrix(self._Ke, emap, e0, e1, data)
-            t_kernel += t1 - t0
-            t_scatter += time.perf_counter() - t1
+            element_scatter_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, chunk_ptr, chunks, colour_ptr,
+                                 *args, *trial, self._fib_mode, self._vol_mode, slot, data)
+        else:
+            fe, lm_trial, gp_trial, status, theta = trial
+            element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, 0, self.mesh.n_elements, *args, False,
+                         fe, self._no_Ke, lm_trial, gp_trial, status, theta, self._fib_mode, self._vol_mode,
+                         2 * numba.get_num_threads())
         t1 = time.perf_counter()
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
-        self.last_assembly_s = {"element_kernel": t_kernel, "scatter": t_scatter + time.perf_counter() - t1}
+        self.last_assembly_s = {"element_kernel": t1 - t0, "scatter": time.perf_counter() - t1}
         f_eq = np.bincount(self.dofs.nd2eq, self._f_node_trial.ravel(), minlength=self.dofs.n_eq)
         ok = not self._status.any()
         return f_eq, (data if want_K else None), ok
@@ -280,18 +275,25 @@ class Problem:
             nn = NearNull(np.ascontiguousarray(B[free]), 3 * rank + rep % 3, 3 * nodes.size,
                           np.ascontiguousarray(self.mesh.nodes[rep // 3]))
             # element entry -> its slot in the tangent buffer [K_ff data | K_fp data | one slot
-            # collecting the prescribed rows], so the scatter fills both blocks directly
+            # collecting the prescribed rows], so the element kernel fills both blocks directly
             slot = np.full(self.pattern.nnz, ff[2].size + fp[2].size, np.int32)
             slot[ff[2]] = np.arange(ff[2].size, dtype=np.int32)
             slot[fp[2]] = ff[2].size + np.arange(fp[2].size, dtype=np.int32)
-            self._partition = (key, free, pres, ff, fp, nn, (slot[self.pattern.elem_map], ff[2].size, fp[2].size))
+            # element chunks that run in parallel share no node and no free equation of several
+            # nodes (a force-controlled rigid section's); enough chunks for every thread
+            eq_of = self.dofs.nd2eq.reshape(-1, 3)[self.mesh.hexes].reshape(self.mesh.n_elements, -1)
+            shared = (np.bincount(self.dofs.nd2eq, minlength=self.dofs.n_eq) > 1) & ~self.dofs.is_prescribed
+            groups = scatter_chunks(self.mesh.hexes, self.mesh.n_nodes, np.where(shared[eq_of], eq_of, -1),
+                                    n_chunks=max(16, 8 * numba.config.NUMBA_NUM_THREADS))
+            self._partition = (key, free, pres, ff, fp, nn,
+                               (slot[self.pattern.elem_map], ff[2].size, fp[2].size, *groups))
         return self._partition[1:]
 
     def _tangent_blocks(self, data):
         """The free-free and free-prescribed tangent blocks (CSR, nN/um) of an :meth:`assemble`
         buffer: views of it, no copies."""
         import scipy.sparse as sp
-        free, presc, ff, fp, _, (_, n_ff, _) = self._free_partition()
+        free, presc, ff, fp, _, (_, n_ff, *_) = self._free_partition()
         return (sp.csr_matrix((data[:n_ff], ff[1], ff[0]), shape=(free.size, free.size)),
                 sp.csr_matrix((data[n_ff:-1], fp[1], fp[0]), shape=(free.size, presc.size)))
 

@@ -190,3 +190,70 @@ def test_solver_errors_and_linear_solvers_agree():
         prob2.step(dt=1.0, activation=2.0)
     with pytest.raises(ProblemError, match="volumetric = 'q1p1'"):
         uniaxial_problem(volumetric="q1p1")
+
+
+@pytest.mark.parametrize("fix_lateral", [True, False])
+def test_chunked_tangent_scatter_equals_element_sum_and_ignores_thread_count(fix_lateral):
+    """Problem.assemble adds the element matrices straight into the CSR data, chunks of one colour
+    in parallel (the grip's axial equation is shared by every element on it). The result equals
+    the sum of the element matrices of element_loop scattered one by one, and it is bit for bit
+    the same on one and on two threads (every entry is summed in the same order)."""
+    import numba
+    from fullfem.fe.element import element_loop
+    from fullfem.mesh.hex8 import DN_GAUSS
+    mesh = distorted_cube(4, seed=3)[0]
+
+    def problem():                              # fresh: its first assembly starts the CE update at lm
+        bc = DofMap(mesh.n_nodes)
+        bc.fix(mesh.nodes_where(2, 0.0))
+        top = mesh.nodes[:, 2].max()
+        grip = bc.rigid_section(np.flatnonzero(mesh.nodes[:, 2] >= top - 1e-9), axis=2, fix_lateral=fix_lateral)
+        prob = Problem(mesh, bc, matrix=spec_matrix(PS.matrix), fibre_params=[FAST])
+        prob.set_force(grip, 10.0)
+        return prob, bc
+
+    U = np.random.default_rng(5).uniform(-0.02, 0.02, problem()[1].n_eq)
+    n_threads = numba.get_num_threads()
+    try:
+        runs = []
+        for nt in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(nt)
+            prob, bc = problem()
+            f_eq, data, ok = prob.assemble(U, 1e-3, np.ones(mesh.n_elements))
+            assert ok
+            runs.append(data[:-1])             # the last slot collects the prescribed rows
+    finally:
+        numba.set_num_threads(n_threads)
+    assert np.array_equal(runs[0], runs[-1])
+    # reference: element_loop's (m, 24, 24) element matrices, scattered serially
+    m = mesh.n_elements
+    fe, Ke = np.zeros((m, 24)), np.zeros((m, 24, 24))
+    lm, gp, st, th = prob.lm.copy(), np.zeros((m, 8, 3)), np.zeros(m, np.int64), np.zeros(m)
+    element_loop(mesh.nodes, mesh.hexes, np.ascontiguousarray(prob.node_displacements(U)), DN_GAUSS, 0, m,
+                 prob.mat_of, prob.mat_law, prob.mat_par, prob.fib_of, prob.fib_par, prob.n0, np.ones(m), prob.lm,
+                 1e-3, True, fe, Ke, lm, gp, st, th, prob._fib_mode, prob._vol_mode)
+    full = np.zeros(prob.pattern.nnz)
+    np.add.at(full, prob.pattern.elem_map.ravel(), Ke.ravel())
+    free = np.flatnonzero(~bc.is_prescribed)
+    presc = np.flatnonzero(bc.is_prescribed)
+    ref = np.concatenate([full[prob.pattern.submatrix_map(free)[2]],
+                          full[prob.pattern.submatrix_map(free, presc)[2]]])
+    np.testing.assert_allclose(runs[0], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def test_scatter_chunks_of_one_colour_share_no_node_or_shared_equation():
+    from fullfem.fe.assembly import scatter_chunks
+    mesh = block_mesh(10.0, 10.0, 40.0, 3, 3, 12)
+    top = np.isin(mesh.hexes, mesh.nodes_where(2, 40.0)).any(axis=1)
+    shared = np.where(top, 7, -1)[:, None]       # every top element on one equation, e.g. a grip's
+    for n_chunks in (5, 12, 16):
+        ptr, chunks, cptr = scatter_chunks(mesh.hexes, mesh.n_nodes, shared, n_chunks)
+        assert ptr[0] == 0 and ptr[-1] == mesh.n_elements and sorted(chunks.tolist()) == list(range(n_chunks))
+        for g in range(cptr.size - 1):
+            same = chunks[cptr[g]:cptr[g + 1]]
+            for i in same:
+                for j in same[same > i]:
+                    ei, ej = slice(ptr[i], ptr[i + 1]), slice(ptr[j], ptr[j + 1])
+                    assert np.intersect1d(mesh.hexes[ei], mesh.hexes[ej]).size == 0
+                    assert not (top[ei].any() and top[ej].any())
+        assert cptr.size - 1 <= 3                   # layered order: a few colours

@@ -15,7 +15,7 @@ Usage::
     python benchmarks/bundle_bench.py --preset medium --loads '' --factor-compare
 
 Targets (2 cores): issue 4, one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min, peak
-memory <= 2 GB (met: 11-34 s, 202 s, 1.17 GB with PARDISO); issue 13, the curve <= 2 min (not
+memory <= 2 GB (met: 7.7-30 s, 171 s, 1.16 GB with PARDISO); issue 13, the curve <= 2 min (not
 met). Output: ``benchmarks/out/bundle_bench.json``.
 """
 from __future__ import annotations

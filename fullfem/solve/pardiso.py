@@ -66,6 +66,21 @@ def _iparm(single: bool) -> np.ndarray:
     return iparm
 
 
+def _upper_triangle(K):
+    """The upper triangle of a square CSR ``K`` in canonical format (sorted indices, no
+    duplicates) in PARDISO's one-based CSR: ``(ia, ja, take)``, int32 row pointers and column
+    indices; ``K.data[take]`` are its values."""
+    n = K.shape[0]
+    rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(K.indptr))
+    keep = K.indices >= rows
+    take = np.flatnonzero(keep).astype(np.int32 if K.nnz < 2 ** 31 else np.int64)
+    ia = np.zeros(n + 1, np.int32)
+    np.cumsum(np.bincount(rows[keep], minlength=n), out=ia[1:])
+    ia += 1
+    ja = (K.indices[take] + 1).astype(np.int32)
+    return ia, ja, take
+
+
 class PardisoLDL:
     """LDL^T factors of a symmetric sparse K by MKL PARDISO; ``solve(b)`` in float64.
 
@@ -93,23 +108,37 @@ class PardisoLDL:
     """
 
     def __init__(self, K, dtype=np.float64, reuse: PardisoLDL | None = None):
-        A = sp.triu(sp.csr_matrix(K), format="csr")
-        A.sort_indices()
-        self.n = int(A.shape[0])
+        K = sp.csr_matrix(K)
+        self.n = int(K.shape[0])
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
             raise ValueError(f"PardisoLDL: dtype must be float64 or float32, got {self.dtype}")
-        self._a = np.ascontiguousarray(A.data, dtype=self.dtype)
         self._pt = None
-        if reuse is not None and reuse._pt is not None and reuse._same_pattern(A, self.dtype):
+        live = reuse is not None and reuse._pt is not None and reuse.dtype == self.dtype
+        if live and reuse._source is not None and reuse._source[0] is K.indptr and reuse._source[1] is K.indices:
+            # the tangent of a fixed sparsity pattern comes in the same index arrays every time:
+            # its upper triangle is a gather (K.indices are not modified in place by callers)
+            self._source, (ia, ja, take) = reuse._source, reuse._upper
+            A_data, same = K.data[take], True
+        else:
+            if K.shape[0] != K.shape[1]:
+                raise ValueError(f"PardisoLDL: K must be square, got shape {K.shape}")
+            if not K.has_canonical_format:
+                K = K.copy()
+                K.sum_duplicates()                # sorts the indices too
+            self._source, (ia, ja, take) = (K.indptr, K.indices), _upper_triangle(K)
+            A_data = K.data[take]
+            same = live and ia.size == reuse._ia.size and np.array_equal(ia, reuse._ia) and np.array_equal(ja, reuse._ja)
+        self._upper = (ia, ja, take)
+        self._a = np.ascontiguousarray(A_data, dtype=self.dtype)
+        if same:
             self._pt, self._iparm, self._ia, self._ja = reuse._pt, reuse._iparm, reuse._ia, reuse._ja
             reuse._pt = None                      # its handle (and factors) are ours now
             self.analysed = False
         else:
             if reuse is not None:
                 reuse.free()                      # before our factors exist (peak memory)
-            self._ia = (A.indptr + 1).astype(np.int32)
-            self._ja = (A.indices + 1).astype(np.int32)
+            self._ia, self._ja = ia, ja
             self._iparm = _iparm(self.dtype == np.float32)
             self._pt = np.zeros(64, np.int64)     # PARDISO's internal handle
             self._call(11)
@@ -118,10 +147,6 @@ class PardisoLDL:
         self.nnz = int(self._iparm[17])          # nonzeros of the factor
         self.perturbed_pivots = int(self._iparm[13])
         self.refinement_steps = 0                # of the last solve (PARDISO refines only after perturbed pivots)
-
-    def _same_pattern(self, A, dtype) -> bool:
-        return (np.dtype(dtype) == self.dtype and A.shape[0] == self.n and A.nnz == self._ja.size
-                and np.array_equal(A.indptr + 1, self._ia) and np.array_equal(A.indices + 1, self._ja))
 
     def _call(self, phase: int, b=None, x=None) -> None:
         dummy = np.zeros(1, self.dtype)

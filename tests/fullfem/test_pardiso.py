@@ -122,3 +122,42 @@ def test_auto_uses_pardiso_factors_above_the_amg_size(monkeypatch):
         assert a.factor(K, nn) is not None
     else:
         assert a.n_factor == 0 and isinstance(a._big, solver.AMGSolver) and a.factor(K, nn) is None
+
+
+def test_pardiso_upper_triangle_of_any_csr_and_of_the_same_index_arrays():
+    """PARDISO reads the upper triangle: built from K's sorted indices (equal to scipy's triu),
+    from a copy for unsorted indices and duplicate entries, and gathered straight from the
+    data of a later K that comes in the same index arrays (the analysis is then reused)."""
+    import scipy.sparse as sp
+
+    from fullfem.solve.linear import pardiso_available
+    from fullfem.solve.pardiso import PardisoLDL, _upper_triangle
+    K, _ = block_tangent()
+    K = sp.csr_matrix(K)
+    ia, ja, take = _upper_triangle(K)
+    U = sp.triu(K, format="csr")
+    U.sort_indices()
+    assert np.array_equal(ia, U.indptr + 1) and np.array_equal(ja, U.indices + 1)
+    assert np.array_equal(K.data[take], U.data)
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    b = np.random.default_rng(3).standard_normal(K.shape[0])
+    rel = lambda A, x: np.linalg.norm(A @ x - b) / np.linalg.norm(b)   # noqa: E731
+    f = PardisoLDL(K)
+    K2 = sp.csr_matrix((1.01 * K.data, K.indices, K.indptr), shape=K.shape)   # same index arrays
+    g = PardisoLDL(K2, reuse=f)
+    assert not g.analysed and rel(K2, g.solve(b)) < 1e-10
+    # each row's entries reversed, and its diagonal split into two duplicate entries
+    ind, dat, ptr = [], [], [0]
+    for i in range(K.shape[0]):
+        sl = slice(K.indptr[i], K.indptr[i + 1])
+        d = K.data[sl][::-1].copy()
+        c = K.indices[sl][::-1]
+        d[c == i] *= 0.5
+        ind += [c, [i]]
+        dat += [d, [0.5 * K[i, i]]]
+        ptr.append(ptr[-1] + c.size + 1)
+    M = sp.csr_matrix((np.concatenate(dat), np.concatenate(ind), np.array(ptr)), shape=K.shape)
+    assert not M.has_canonical_format
+    h = PardisoLDL(M, reuse=g)
+    assert rel(K, h.solve(b)) < 1e-10

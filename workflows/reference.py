@@ -40,7 +40,12 @@ TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit", "calibra
 TOLERANCES = {
     # primary results: the FE states are converged to a relative residual of 1e-8, and a
     # change of the solution path (linear solver, isometric step sequence) moves them by
-    # ~1e-8 relative
+    # ~1e-8 relative; one that changes where Newton stops (the modified-Newton iteration on
+    # the last step's tangent, fullfem.fe.problem.Problem reuse_tangent, which ends steps just
+    # below the tolerance instead of far below it) moved the quick run's FE velocities by up to
+    # 3.4e-7, its Hill fits (Vmax, k_c) by 7e-7, the heavy-load subsets' fits by 3.5e-6 and the
+    # ill-conditioned held-out calibration factors (k_c of the slow units) by 1.4e-5: such a
+    # change is deliberate and refreshes the tables
     "*": (1e-6, 1e-12),
     "*_se": (1e-4, 1e-12), "*_se_L0_per_s": (1e-4, 1e-12),
     # fit quality: sums of squared residuals that are ~1e-3 of the data, so a 1e-8 relative

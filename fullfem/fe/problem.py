@@ -44,6 +44,8 @@ from fullfem.mesh.hexmesh import Mesh
 from fullfem.solve.linear import NearNull, make_linear_solver, rigid_body_modes
 from fullfem.solve.newton import ConvergenceError, NewtonRecord, newton
 
+REUSE_SAFETY = 0.1       # reuse the last tangent when last predictor residual x last ratio <= this x rtol
+
 
 @dataclass
 class ProblemState:
@@ -106,12 +108,23 @@ class Problem:
     volumetric : 'mean_dilatation' (Q1/P0, Simo-Taylor-Pister; default, like FEBio's three-field
         hex8 and Abaqus C3D8H) or 'full_integration' (U(J) at the 8 Gauss points: the plain
         displacement hex8, free of the Q1/P0 pressure modes but stiffer, it locks as k_mv/mu grows)
+    reuse_tangent : start a load step without a Dirichlet jump (a load clamp, a hold) with one
+        modified-Newton iteration on the last tangent of the committed steps, where the last
+        predictor residual times the residual ratio that tangent last achieved promises to
+        meet ``REUSE_SAFETY * rtol`` (``newton``'s ``K_start``); such a step evaluates no
+        tangent when it converges there. Default True. The stored tangent is dropped by
+        :meth:`restore`, :meth:`set_ce_state` and :meth:`reset_solver`, so a protocol that
+        starts with them does not depend on what ran before. Measured on the source bundle
+        (``python benchmarks/bundle_bench.py``): 1 ms steps on one core, the paper preset's,
+        p = 0.3 23.4 against 26.3 s per 0.05 s clamp (13 against 59 tangents, velocity equal to
+        6e-7); 5 ms steps on two cores about level (16.7-17.0 against 17.0-17.9 s)
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,
                  fibre_of=None, n0=(0.0, 0.0, 1.0), lm0=1.0, linear_solver="auto",
-                 fibre_stretch=DEFAULT_FIBRE_STRETCH, volumetric=DEFAULT_VOLUMETRIC):
+                 fibre_stretch=DEFAULT_FIBRE_STRETCH, volumetric=DEFAULT_VOLUMETRIC, reuse_tangent: bool = True):
         self.mesh = mesh
+        self.reuse_tangent = bool(reuse_tangent)
         m = mesh.n_elements
         if fibre_stretch not in FIBRE_STRETCH:
             raise ProblemError(f"fibre_stretch = {fibre_stretch!r}: choose one of {sorted(FIBRE_STRETCH)}")
@@ -164,6 +177,7 @@ class Problem:
         self.t_pattern = time.perf_counter() - ta
         self._rbm = rigid_body_modes(mesh.nodes)
         self._partition = None
+        self._forget_tangent()                 # _K_prev: (partition, K_ff) last tangent of the committed steps
         # committed state
         self.U = np.zeros(dofmap.n_eq)
         self.f_node = np.zeros((mesh.n_nodes, 3))
@@ -205,6 +219,7 @@ class Problem:
         """Overwrite the committed CE stretch, scalar or (m, 8)."""
         self.lm[:] = np.broadcast_to(np.asarray(lm, np.float64), self.lm.shape)
         self._lm_rate[:] = 0.0
+        self._forget_tangent()
 
     # -- evaluation ----------------------------------------------------------------
     def _activation(self, activation):
@@ -323,6 +338,14 @@ class Problem:
         dU_presc = bc.value[presc] - U0[presc]
         self._guess_ce_state(dt)
         nf = free.size
+        partition = self._partition
+        K_start = None
+        if self.reuse_tangent and self._K_prev is not None and self._K_prev[0] is partition:
+            if self._reuse_rho is None or self._r0_rel * self._reuse_rho <= REUSE_SAFETY * rtol:
+                K_start = self._K_prev[1]
+            else:
+                self._reuse_rho *= 0.5             # retried after a while even when it failed
+        K_last = [None]
 
         def evaluate(U, want_K):
             f_eq, data, ok = self.assemble(U, dt, act, want_K)
@@ -330,6 +353,7 @@ class Problem:
             K = Kfp = None
             if want_K:
                 K, Kfp = self._tangent_blocks(data)
+                K_last[0] = K
             with np.errstate(over="ignore", invalid="ignore"):   # a wild line-search trial
                 ref = float(np.linalg.norm(f_eq[presc])) + float(np.linalg.norm(bc.f_ext[free]))
                 ok = ok and bool(np.isfinite(ref) and np.isfinite(np.linalg.norm(R)))
@@ -346,21 +370,44 @@ class Problem:
         else:
             try:
                 U, rec = newton(evaluate, U0, free, self.linear_solver, dU_presc=dU_presc, presc=presc,
-                                rtol=rtol, utol=utol,
-                                max_iter=max_iter, near_null=B, where=where)
+                                rtol=rtol, utol=utol, max_iter=max_iter, near_null=B, where=where,
+                                K_start=K_start)
             except ConvergenceError:
                 self._trial = None
+                self._reuse_outcome(K_start, None)
                 for hook in self.step_hooks:
                     hook(dt, None, time.perf_counter() - t_start)
                 raise
         for hook in self.step_hooks:
             hook(dt, rec, time.perf_counter() - t_start)
         self._trial_dt = dt
+        self._reuse_outcome(K_start, rec)
         reactions = [float(self._trial[1][e]) for e in bc.section_eq]
         if commit:
             self.commit()
+            if K_last[0] is not None:
+                self._K_prev = (partition, K_last[0])
         return StepResult(rec, self.time if commit else self.time + dt, reactions,
                           int((self._status == 2).sum()), U.copy())
+
+    def _forget_tangent(self) -> None:
+        """Drop the stored tangent of the last steps (what follows must not depend on them)."""
+        self._K_prev = None
+        self._reuse_rho = None                 # residual ratio of the last modified-Newton iteration
+        self._r0_rel = 0.0                     # relative residual at the last step's predictor
+
+    def _reuse_outcome(self, K_start, rec) -> None:
+        """Record what the next step's choice of tangent reuse goes by: the predictor's relative
+        residual, and (after a try) the residual ratio the reused tangent achieved (1 if it was
+        rejected or Newton failed)."""
+        if rec is None:                        # Newton failed
+            if K_start is not None:
+                self._reuse_rho = 1.0
+            return
+        self._r0_rel = rec.residuals[0] / max(rec.reference, 1e-300)
+        if K_start is not None and rec.iterations > 0:     # (converged at the predictor: no ratio)
+            kept = rec.reused_tangent == "kept"
+            self._reuse_rho = rec.residuals[1] / max(rec.residuals[0], 1e-300) if kept else 1.0
 
     def _guess_ce_state(self, dt: float) -> None:
         """Start the trial CE state of a step from the committed one, extrapolated at the last
@@ -400,6 +447,7 @@ class Problem:
         self.f_node[:], self.f_elem[:] = state.f_node, state.f_elem
         self.time = state.time
         self._trial = None
+        self._forget_tangent()
 
     def tangent(self, dt: float, activation=1.0):
         """Free-free tangent at the committed state under the current boundary data.
@@ -427,6 +475,7 @@ class Problem:
         """Drop the linear solver's reusable state (so what follows does not depend on the past),
         or start it from ``seed`` (from :meth:`factor_tangent`)."""
         self.linear_solver.reset(seed)
+        self._forget_tangent()
 
     def reset_time(self, t_s: float = 0.0) -> None:
         """Set the clock of the committed state (s), e.g. to 0 at the start of a protocol."""

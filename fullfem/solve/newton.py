@@ -45,6 +45,8 @@ class NewtonRecord:
     t_total: float = 0.0
     accurate_retry: bool = False       # solved again with accurate linear solves after stagnating
     first_attempt_iterations: int = 0  # iterations of the abandoned first attempt
+    tangents: int = 0                  # tangent evaluations
+    reused_tangent: str = ""           # K_start: "" not given, "kept" its step accepted, "rejected"
 
     @property
     def relative_residuals(self) -> np.ndarray:
@@ -55,7 +57,8 @@ ACCURATE_LINEAR_RTOL = 1e-10   # relative tolerance of every linear solve in New
 
 
 def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol=1e-8, utol=1e-4,
-           atol=1e-12, max_iter=25, max_backtracks=6, near_null=None, where="", retry_accurate=True):
+           atol=1e-12, max_iter=25, max_backtracks=6, near_null=None, where="", retry_accurate=True,
+           K_start=None):
     """Solve R(U) = 0 on the free equations by Newton-Raphson with backtracking.
 
     Linear solves are inexact where the solver is iterative (``linear_solver.iterative``,
@@ -87,6 +90,12 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
         ``K_ff du_f = -(R + K_fp dU_presc)`` (a consistent Dirichlet predictor).
     rtol, utol : converged when ||R|| <= rtol max(ref, ||R_1||) (or <= atol) and the
         last increment ||du|| <= utol max(||U||, 1 um).
+    K_start : optional free-free tangent of an earlier state (e.g. the previous load step's)
+        for the first iteration (a modified-Newton iteration): U0 is then evaluated without
+        the tangent, which a step that converges there never needs; the first increment
+        solves with K_start and is kept if it decreases the residual (sufficient decrease,
+        no line search), else discarded; every later iteration evaluates the tangent.
+        Ignored with a Dirichlet jump (``dU_presc``) and in the accurate retry.
 
     Returns
     -------
@@ -102,12 +111,14 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
               max_backtracks=max_backtracks, near_null=near_null, where=where)
     inexact = bool(linear_solver.iterative)
     try:
-        return _newton(evaluate, U0, free, linear_solver, tol_cap=None, detect_stagnation=inexact and retry_accurate, **kw)
+        return _newton(evaluate, U0, free, linear_solver, tol_cap=None, detect_stagnation=inexact and retry_accurate,
+                       K_start=K_start, **kw)
     except ConvergenceError as exc:
         if not (inexact and retry_accurate) or exc.info.get("reason") == "inadmissible":
             raise
         first = exc.info.get("record")
-    U, rec = _newton(evaluate, U0, free, linear_solver, tol_cap=ACCURATE_LINEAR_RTOL, detect_stagnation=False, **kw)
+    U, rec = _newton(evaluate, U0, free, linear_solver, tol_cap=ACCURATE_LINEAR_RTOL, detect_stagnation=False,
+                     K_start=None, **kw)
     rec.accurate_retry = True
     rec.first_attempt_iterations = first.iterations if first is not None else 0
     rec.t_total += first.t_total if first is not None else 0.0
@@ -115,20 +126,22 @@ def newton(evaluate, U0, free, linear_solver, *, dU_presc=None, presc=None, rtol
 
 
 def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, atol, max_iter,
-            max_backtracks, near_null, where, tol_cap, detect_stagnation):
+            max_backtracks, near_null, where, tol_cap, detect_stagnation, K_start):
     """One Newton attempt of :func:`newton`; every linear tolerance is capped at ``tol_cap``
     (None: no cap), and with ``detect_stagnation`` a stalling iteration fails at once."""
     t0 = time.perf_counter()
     rec = NewtonRecord()
     U = U0.copy()
+    jump = dU_presc is not None and presc is not None and presc.size and np.any(dU_presc != 0)
+    K_reuse = None if jump else K_start
     ta = time.perf_counter()
-    R, K, Kfp, ref, ok = evaluate(U, True)
+    R, K, Kfp, ref, ok = evaluate(U, K_reuse is None)
+    rec.tangents += K_reuse is None
     rec.t_assembly += time.perf_counter() - ta
     if not ok:
         raise ConvergenceError(f"{where}: inadmissible initial state (inverted element or CE failure)",
                                {"where": where, "iterations": 0, "residuals": [], "reason": "inadmissible"})
     rnorm = float(np.linalg.norm(R))
-    jump = dU_presc is not None and presc is not None and presc.size and np.any(dU_presc != 0)
     rhs_extra = (Kfp @ dU_presc) if jump else None
     r0 = rnorm if not jump else float(np.linalg.norm(R + rhs_extra))
     rec.reference = max(ref, r0)
@@ -152,9 +165,13 @@ def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, a
                 break
         if rec.iterations >= max_iter:
             fail(f"Newton did not converge in {max_iter} iterations")
-        if K is None:                  # trial points are evaluated without the tangent (3x cheaper)
+        reused = K is None and K_reuse is not None
+        if reused:                     # a modified-Newton iteration with an earlier tangent
+            K, K_reuse = K_reuse, None
+        elif K is None:                # trial points are evaluated without the tangent (3x cheaper)
             ta = time.perf_counter()
             R, K, Kfp, ref, ok = evaluate(U, True)
+            rec.tangents += 1
             rec.t_assembly += time.perf_counter() - ta
         rec.iterations += 1
         ts = time.perf_counter()
@@ -167,8 +184,32 @@ def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, a
         try:
             du = linear_solver.solve(K, b, tol, near_null)
         except (LinearSolverError, RuntimeError) as exc:
-            fail(f"linear solve failed ({exc})")
+            if not reused:
+                fail(f"linear solve failed ({exc})")
+            du = None                                  # the earlier tangent failed: evaluate it here
         rec.t_solve += time.perf_counter() - ts
+        if reused and du is None:
+            rec.reused_tangent, K = "rejected", None
+            continue
+        if reused:
+            Ut = U.copy()
+            Ut[free] += du
+            ta = time.perf_counter()
+            Rt, Kt, Kfpt, reft, okt = evaluate(Ut, False)
+            rec.t_assembly += time.perf_counter() - ta
+            rt = float(np.linalg.norm(Rt)) if okt else np.inf
+            if not rt <= (1.0 - 1e-4) * bnorm:
+                rec.reused_tangent = "rejected"     # U stays; the next iteration evaluates K there
+                K = None
+                continue
+            rec.reused_tangent = "kept"
+            U, R, K, Kfp, ref, rnorm = Ut, Rt, None, None, reft, rt
+            dn = float(np.linalg.norm(du))
+            rec.increments.append(dn)
+            rec.steps.append(1.0)
+            rec.residuals.append(rnorm)
+            du_ok = dn <= utol * max(float(np.linalg.norm(U[free])), 1.0)
+            continue
         eta = 1.0
         for bt in range(max_backtracks + 1):
             Ut = U.copy()

@@ -13,9 +13,12 @@ Usage::
     OPENBLAS_NUM_THREADS=1 python benchmarks/bundle_bench.py                 # source mesh, full run
     python benchmarks/bundle_bench.py --preset coarse --loads 0.3 --solvers ''
     python benchmarks/bundle_bench.py --preset medium --loads '' --factor-compare
+    # the paper preset's conditions (one thread per worker, 1 ms steps), with and without
+    # the modified-Newton start on the last tangent (Problem reuse_tangent)
+    python benchmarks/bundle_bench.py --solvers '' --threads 1 --dt-max 1e-3 --loads 0.05,0.1,0.3,0.6 [--no-reuse-tangent]
 
 Targets (2 cores): issue 4, one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min, peak
-memory <= 2 GB (met: 7.7-30 s, 171 s, 1.16 GB with PARDISO); issue 13, the curve <= 2 min (not
+memory <= 2 GB (met: 5.6-25 s, 133 s, 1.24 GB with PARDISO); issue 13, the curve <= 2 min (not
 met). Output: ``benchmarks/out/bundle_bench.json``.
 """
 from __future__ import annotations
@@ -38,7 +41,7 @@ from workflows.runner import peak_rss_mib as peak_rss_mb  # noqa: E402
 
 
 def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: float, factor_orderings,
-               time_budget_s: float, progress_file: str | None = None) -> dict:
+               time_budget_s: float, progress_file: str | None = None, reuse_tangent: bool = True) -> dict:
     """One configuration in this process (called in the subprocess).
 
     After every phase the results so far are written to ``progress_file`` (JSON), so a
@@ -51,7 +54,10 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     from fullfem.specimen.protocols import ProtocolError, StepControl
     from homogenize.extract import TraceError, window_velocity
 
-    out = {"preset": preset, "solver": solver, "duration_s": duration_s, "dt_max_s": dt_max_s}
+    import numba
+    out = {"preset": preset, "solver": solver, "duration_s": duration_s, "dt_max_s": dt_max_s,
+           "reuse_tangent": reuse_tangent, "numba_threads": numba.get_num_threads(),
+           "MKL_NUM_THREADS": os.environ.get("MKL_NUM_THREADS")}
 
     def save():
         from fullfem.solve.linear import solver_info
@@ -63,12 +69,16 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
 
     t0 = time.perf_counter()
     spec = bundle_specimen(preset=preset, linear_solver=solver)
+    spec.problem.reuse_tangent = reuse_tangent
     out.update(n_hexes=spec.mesh.n_elements, n_nodes=spec.mesh.n_nodes, n_eq=int(spec.problem.dofs.n_eq),
                t_build_s=time.perf_counter() - t0)
     steps = out.setdefault("steps_log", [])           # every Newton step: phase, dt, iterations, wall s
     phase = ["isometric"]
 
+    tangents = [0]                                    # tangent evaluations of the current phase
+
     def log_step(dt, record, wall_s):
+        tangents[0] += 0 if record is None else record.tangents
         steps.append([phase[0], dt, -1 if record is None else record.iterations, wall_s])
         if len(steps) % 5 == 0:
             save()
@@ -125,6 +135,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
         counts0 = [getattr(ls, c, 0) for c in ("n_factor", "n_krylov", "n_krylov_iterations")]
         t = time.perf_counter()
         phase[0] = f"clamp {load}"
+        tangents[0] = 0
         try:
             df = spec.load_clamp(load, duration_s=duration_s, ctrl=StepControl(dt_max_s=dt_max_s))
             err = None
@@ -145,7 +156,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
             V_fe = V_su = V_sm = float("nan")
         counts = [getattr(ls, c, 0) - c0 for c, c0 in zip(("n_factor", "n_krylov", "n_krylov_iterations"), counts0)]
         clamps.append({"load_fraction": load, "t_wall_s": tt, "steps": int(len(df) - 1),
-                       "newton_iterations": int(df.newton_iterations.sum()),
+                       "newton_iterations": int(df.newton_iterations.sum()), "tangents": tangents[0],
                        "t_assembly_s": float(df.t_assembly_s.sum()), "t_solve_s": float(df.t_solve_s.sum()),
                        "V_L0_per_s_late_window": V, "window_s": list(win), "V_fe_window_L0_per_s": V_fe,
                        "V_multi_hill_window_L0_per_s": V_su, "V_rel_error_vs_multi_hill": V_fe / V_su - 1.0,
@@ -154,7 +165,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
                        "factorisations": counts[0], "krylov_only_solves": counts[1],
                        "krylov_iterations": counts[2]})
         print(f"[{solver}] p={load}: {tt:.1f} s, {len(df) - 1} steps, {int(df.newton_iterations.sum())} Newton"
-              f" its, {counts[0]} factorisations, {counts[2]} GMRES its, V={V:.4f},"
+              f" its, {tangents[0]} tangents, {counts[0]} factorisations, {counts[2]} GMRES its, V={V:.4f},"
               f" vs multi-Hill {100 * (V_fe / V_su - 1):+.2f} % (with matrix {100 * (V_fe / V_sm - 1):+.2f} %)",
               file=sys.stderr, flush=True)
         save()
@@ -185,6 +196,11 @@ def main(argv=None) -> int:
     ap.add_argument("--factor-compare", action="store_true",
                     help="also time one factorisation of the tangent (1D isometric CE state) with nested dissection,"
                          " SuperLU's MMD and (below 30k eqs) partial pivoting, in a separate process")
+    ap.add_argument("--no-reuse-tangent", action="store_true",
+                    help="evaluate the tangent at every step's start (Problem reuse_tangent=False)")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="numba and MKL threads of the runs (default: all cores; the paper preset's"
+                         " Dask workers run 1 each)")
     ap.add_argument("--out", default=str(HERE / "out" / "bundle_bench.json"))
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -193,7 +209,8 @@ def main(argv=None) -> int:
         print(json.dumps(run_config(**cfg)))
         return 0
     configs = [dict(preset=a.preset, solver=a.solver, loads=[float(x) for x in a.loads.split(",") if x],
-                    duration_s=a.duration, dt_max_s=a.dt_max, factor_orderings=[], time_budget_s=a.budget)]
+                    duration_s=a.duration, dt_max_s=a.dt_max, factor_orderings=[], time_budget_s=a.budget,
+                    reuse_tangent=not a.no_reuse_tangent)]
     if a.factor_compare:            # own subprocess: the MMD factors would set the curve's peak memory
         configs.append(dict(preset=a.preset, solver=a.solver, loads=[], duration_s=a.duration, dt_max_s=a.dt_max,
                             factor_orderings=["superlu_sym_nd", "superlu_sym_mmd", "superlu_partial"],
@@ -203,6 +220,8 @@ def main(argv=None) -> int:
                             dt_max_s=a.dt_max, factor_orderings=[], time_budget_s=a.compare_budget))
     results = []
     env = {**os.environ, "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1")}
+    if a.threads:
+        env.update(NUMBA_NUM_THREADS=str(a.threads), MKL_NUM_THREADS=str(a.threads))
     for i, cfg in enumerate(configs):
         t = time.perf_counter()
         cfg["progress_file"] = str(Path(a.out).with_suffix(f".part{i}.json"))

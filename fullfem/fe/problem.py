@@ -114,10 +114,14 @@ class Problem:
         meet ``REUSE_SAFETY * rtol`` (``newton``'s ``K_start``); such a step evaluates no
         tangent when it converges there. Default True. The stored tangent is dropped by
         :meth:`restore`, :meth:`set_ce_state` and :meth:`reset_solver`, so a protocol that
-        starts with them does not depend on what ran before. Measured on the source bundle
-        (``python benchmarks/bundle_bench.py``): 1 ms steps on one core, the paper preset's,
-        p = 0.3 23.4 against 26.3 s per 0.05 s clamp (13 against 59 tangents, velocity equal to
-        6e-7); 5 ms steps on two cores about level (16.7-17.0 against 17.0-17.9 s)
+        starts with them does not depend on what ran before. States then end just below the
+        Newton tolerance rather than far below it (the paper preset's bundle length traces
+        moved by up to 6e-9, its Hill fits by up to 8e-7).
+        Measured on the source bundle (``python benchmarks/bundle_bench.py --solvers ''
+        [--no-reuse-tangent]``): the force-velocity curve (5 ms steps, 2 cores) 133 against
+        150 s; with ``--threads 1 --dt-max 1e-3 --duration 0.05`` (the paper preset's workers)
+        p = 0.6 24.9 against 32.6 s, p = 0.3 27.4 against 30.2 s, but p = 0.05 74.3 against
+        68.1 s (its slow fibres' slackening makes most tries fail)
     """
 
     def __init__(self, mesh: Mesh, dofmap: DofMap, matrix=None, material_of=0, fibre_params=None,

@@ -188,30 +188,21 @@ def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, a
                 fail(f"linear solve failed ({exc})")
             du = None                                  # the earlier tangent failed: evaluate it here
         rec.t_solve += time.perf_counter() - ts
-        if reused and du is None:
-            rec.reused_tangent, K = "rejected", None
-            continue
-        if reused:
-            Ut = U.copy()
-            Ut[free] += du
-            ta = time.perf_counter()
-            Rt, Kt, Kfpt, reft, okt = evaluate(Ut, False)
-            rec.t_assembly += time.perf_counter() - ta
-            rt = float(np.linalg.norm(Rt)) if okt else np.inf
+        eta = 1.0
+        if reused:                                     # no line search: kept or discarded whole
+            rt = np.inf
+            if du is not None:
+                Ut = U.copy()
+                Ut[free] += du
+                ta = time.perf_counter()
+                Rt, Kt, Kfpt, reft, okt = evaluate(Ut, False)
+                rec.t_assembly += time.perf_counter() - ta
+                rt = float(np.linalg.norm(Rt)) if okt else np.inf
             if not rt <= (1.0 - 1e-4) * bnorm:
-                rec.reused_tangent = "rejected"     # U stays; the next iteration evaluates K there
-                K = None
+                rec.reused_tangent, K = "rejected", None    # U stays; the next iteration evaluates K there
                 continue
             rec.reused_tangent = "kept"
-            U, R, K, Kfp, ref, rnorm = Ut, Rt, None, None, reft, rt
-            dn = float(np.linalg.norm(du))
-            rec.increments.append(dn)
-            rec.steps.append(1.0)
-            rec.residuals.append(rnorm)
-            du_ok = dn <= utol * max(float(np.linalg.norm(U[free])), 1.0)
-            continue
-        eta = 1.0
-        for bt in range(max_backtracks + 1):
+        for bt in range(0 if reused else max_backtracks + 1):
             Ut = U.copy()
             Ut[free] += eta * du
             if jump:
@@ -233,7 +224,7 @@ def _newton(evaluate, U0, free, linear_solver, *, dU_presc, presc, rtol, utol, a
                 continue
             eta *= 0.5 if not okt else max(0.1, min(0.5, 0.5 * bnorm ** 2 / (rt ** 2 + bnorm ** 2)))
         was_jump, jump = jump, False
-        stalled = not was_jump and (eta < 1.0 or rt > 0.5 * bnorm)
+        stalled = not (was_jump or reused) and (eta < 1.0 or rt > 0.5 * bnorm)
         U, R, K, Kfp, ref, rnorm = Ut, Rt, Kt, Kfpt, reft, rt
         dn = eta * float(np.linalg.norm(du))
         rec.increments.append(dn)

@@ -115,7 +115,7 @@ class PardisoLDL:
             raise ValueError(f"PardisoLDL: dtype must be float64 or float32, got {self.dtype}")
         self._pt = None
         live = reuse is not None and reuse._pt is not None and reuse.dtype == self.dtype
-        if live and reuse._source is not None and reuse._source[0] is K.indptr and reuse._source[1] is K.indices:
+        if live and reuse._source[0] is K.indptr and reuse._source[1] is K.indices:
             # the tangent of a fixed sparsity pattern comes in the same index arrays every time:
             # its upper triangle is a gather (K.indices are not modified in place by callers)
             self._source, (ia, ja, take) = reuse._source, reuse._upper

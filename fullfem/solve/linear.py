@@ -420,8 +420,8 @@ class ReusedLUSolver(LinearSolver):
     size changes) the current tangent is factored and solved directly. ``n_factor`` and
     ``n_krylov`` count the two kinds of solve, ``n_krylov_iterations`` the GMRES
     iterations. The next solve refactors (the LU is *stale*) when a solve needed more
-    than ``stale_iterations``, or when the iterations beyond those of the first solve
-    with this LU add up to ``factor_cost_iterations``, the cost of a factorisation in
+    than ``stale_iterations``, or when the iterations beyond those of the solve with the
+    fresh factors (of a seed: of its first solve) add up to ``factor_cost_iterations``, the cost of a factorisation in
     GMRES iterations (rent or buy, :meth:`_drifted`; measured: ~30 on the 'coarse'
     bundle, 40-60 on 'medium' and 'source'). The decisions count iterations, not
     seconds, so that results do not depend on the machine's speed or load. Measured on
@@ -481,7 +481,7 @@ class ReusedLUSolver(LinearSolver):
         self._seed = None
         self._stale = False
         self._excess_its = 0             # GMRES iterations beyond the baseline since the LU was made
-        self._baseline_its = None        # GMRES iterations of the first solve with this LU
+        self._baseline_its = None        # GMRES iterations of the fresh LU's solve (a seed's: its first)
         self.n_factor = 0
         self.n_krylov = 0
         self.n_krylov_iterations = 0     # preconditioned GMRES iterations, all solves
@@ -542,12 +542,15 @@ class ReusedLUSolver(LinearSolver):
 
     def _drifted(self) -> bool:
         """Should the next solve refactor? Yes when the last solve needed more than
-        ``stale_iterations``, or (rent or buy) when the iterations beyond those of the
-        first solve with this LU have added up to ``factor_cost_iterations`` (twice that for
-        a seed, which the next release would have to recompute): a tangent
-        that has drifted from the factored one (e.g. slow fibres whose SE went slack after
-        a light-load release) then costs at most about twice the best choice made in
-        hindsight."""
+        ``stale_iterations``, or (rent or buy) when the iterations beyond the baseline have
+        added up to ``factor_cost_iterations`` (twice that for a seed, which the next release
+        would have to recompute): a tangent that has drifted from the factored one (e.g. slow
+        fibres whose SE went slack after a light-load release) then costs at most about twice
+        the best choice made in hindsight. The baseline is the solve with the fresh factors
+        (what a refactorisation would bring the count back to), at least 2; a seed's, factored
+        without a solve, is its first solve. (With the first solve after the fresh one as the
+        baseline, a p = 0.05 release, which refactors in its first, strongly nonlinear step,
+        kept that LU for the whole clamp at 6-15 iterations per solve: baseline 11.)"""
         its = self.last_iterations
         if self._baseline_its is None:
             self._baseline_its = max(2, its)
@@ -575,12 +578,14 @@ class ReusedLUSolver(LinearSolver):
         # fails (unsuitable diagonal pivots), the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
         if ok:
+            self._baseline_its = max(2, self.last_iterations)
             return x
         if self.last_dtype == "float32":
             self._double_sizes.add(n)
             self._factor(K, near_null, np.float64)
             x, ok = self._krylov(K, b, tol)
             if ok:
+                self._baseline_its = max(2, self.last_iterations)
                 return x
         self._lu = None
         return SuperLUSolver().solve(K, b, tol, near_null)

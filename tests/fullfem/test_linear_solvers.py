@@ -22,7 +22,8 @@ def test_single_precision_lu_preconditions_to_double_accuracy():
 
 
 def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
-    """Rent or buy: GMRES iterations beyond the first solve's, summed since the LU was made,
+    """Rent or buy: GMRES iterations beyond the baseline (the solve with the fresh factors, or
+    for a seed the first solve), summed since the LU was made,
     trigger a refactorisation when they exceed the factorisation's cost in iterations; a
     single solve above ``stale_iterations`` does at once. Counts only: deterministic."""
     from fullfem.solve.linear import ReusedLUSolver
@@ -49,12 +50,41 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
         r.solve(K, b, 1e-8, nn)                    # after a stale flag: refactors, count reset
         assert r.n_factor == n + stale[-1] and (not stale[-1] or r._excess_its == 0)
         return stale
-    # baseline 3, then 10 extra iterations per solve: 10, 20, 30, 40 > 35
+    # baseline 2 (the fresh solve's 1 iteration, at least 2), then 1, 11, 21, 31, 41 > 35
     assert run([3, 13, 13, 13, 13, 3], factor_cost_iterations=35) == [False] * 4 + [True]
     assert run([3, 21, 3], stale_iterations=20) == [False, True]
-    assert run([5, 5, 5, 5, 5], factor_cost_iterations=0) == [False] * 4
+    # solves no worse than the fresh one never refactor, even if a factorisation were free
+    assert run([2, 2, 2, 2, 2], factor_cost_iterations=0) == [False] * 4
     # a seed costs twice (the next release would recompute it): 10 ... 80 > 70
     assert run([3] + [13] * 8 + [3], seed=True, factor_cost_iterations=35) == [False] * 8 + [True]
+
+
+def test_reused_lu_drift_is_counted_from_the_solve_with_fresh_factors(monkeypatch):
+    """After a refactorisation the baseline is the iteration count of the solve with the fresh
+    factors (the best this LU does), not that of the next solve: a light-load release refactors
+    while Newton's tangent still changes fast, and later solves that each need several
+    iterations more than the fresh one must add up to a refactorisation (at p = 0.05 the
+    baseline of the next solve, 11, had kept one LU for the whole clamp at 6-15 iterations
+    per solve)."""
+    from fullfem.solve.linear import ReusedLUSolver
+    K, nn = block_tangent()
+    b = np.random.default_rng(7).standard_normal(K.shape[0])
+    r = ReusedLUSolver(factor_cost_iterations=20)
+    its = iter([2, 11, 10, 8, 2])
+
+    def fake_krylov(K_, b_, tol):
+        r.last_iterations = next(its)
+        return np.zeros_like(b_), True
+    monkeypatch.setattr(r, "_krylov", fake_krylov)
+    r.solve(K, b, 1e-8, nn)                        # factors, then the fresh solve: 2 iterations
+    assert r.n_factor == 1 and r._baseline_its == 2
+    stale = []
+    for _ in range(3):                             # excess 9, 17, 23 > 20
+        r.solve(K, b, 1e-8, nn)
+        stale.append(r._stale)
+    assert stale == [False, False, True]
+    r.solve(K, b, 1e-8, nn)
+    assert r.n_factor == 2
 
 
 def test_float32_factors_that_cannot_precondition_are_redone_in_float64(monkeypatch):

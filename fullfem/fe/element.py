@@ -300,27 +300,32 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                                          + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
         for w in range(W):
             ij[w] = 1.0 / detF[w]
-        for i in range(3):
-            for J in range(3):
-                for k in range(3):
-                    for L in range(3):
+        # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
+        # with 3 i + J <= 3 k + L are computed, the other 36 copied
+        for iJ in range(9):
+            i, J = iJ // 3, iJ % 3
+            for kL in range(iJ, 9):
+                k, L = kL // 3, kL % 3
+                for w in range(W):
+                    A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
+                                        + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
+                                        + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                             - D[2, i, L, w] * D[2, k, J, w])
+                                        + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
+                                                           - Fq[i, L, w] * Fq[k, J, w]))
+                if J == L:
+                    for w in range(W):
+                        A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w] + Fq[i, 1, w] * Fq[k, 1, w]
+                                                             + Fq[i, 2, w] * Fq[k, 2, w])
+                if i == k:
+                    for w in range(W):
+                        A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
+                    if J == L:
                         for w in range(W):
-                            A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
-                                                + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
-                                                + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                                     - D[2, i, L, w] * D[2, k, J, w])
-                                                + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
-                                                                   - Fq[i, L, w] * Fq[k, J, w]))
-                        if J == L:
-                            for w in range(W):
-                                A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w] + Fq[i, 1, w] * Fq[k, 1, w]
-                                                                     + Fq[i, 2, w] * Fq[k, 2, w])
-                        if i == k:
-                            for w in range(W):
-                                A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
-                            if J == L:
-                                for w in range(W):
-                                    A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
+                            A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
+                if kL != iJ:
+                    for w in range(W):
+                        A[k, L, i, J, w] = A[i, J, k, L, w]
         for a in range(8):
             for i in range(3):
                 for k in range(3):

@@ -410,12 +410,13 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     th = np.zeros(1)
     fib = np.zeros(1, np.int64)
     fib[0] = 0 if has_fib else -1
-    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.zeros(1, np.int64), 1,
+    # (np.int64 / np.bool_: no literal arguments, which would specialise element_lanes once more)
+    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.zeros(1, np.int64), np.int64(1),
                   np.zeros(1, np.int64), np.full(1, law), mp.reshape(1, -1), fib, fp.reshape(1, -1),
-                  has_fib if has_fib else 1, n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8), dt,
-                  want_K, vol_mode, fe.reshape(1, 24), Ke.reshape(1, 24, 24), 0, lm_new.reshape(1, 8),
-                  gp_out.reshape(1, 8, -1), st, th, lane_scratch(1), np.zeros((0, 24, 24), np.int32),
-                  np.zeros(0))
+                  np.int64(has_fib if has_fib else 1), n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8),
+                  dt, np.bool_(want_K), np.int64(vol_mode), fe.reshape(1, 24), Ke.reshape(1, 24, 24), np.int64(0),
+                  lm_new.reshape(1, 8), gp_out.reshape(1, 8, -1), st, th, lane_scratch(np.int64(1), np.bool_(True)),
+                  np.zeros((0, 24, 24), np.int32), np.zeros(0))
     return st[0], th[0]
 
 
@@ -466,15 +467,18 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
     """
     no_Ke = np.zeros((0, 24, 24))                 # element matrices go to data
+    # np.bool_ / np.int64 instead of literals: a literal argument would compile element_lanes
+    # (~45 s cold) once more, specialised for it, besides element_loop's
+    want_K, e_K0 = np.bool_(True), np.int64(0)
     for g in range(colour_ptr.size - 1):
         for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
             ch = chunks[colour_ptr[g] + j]
-            work = lane_scratch(LANES, True)
+            work = lane_scratch(LANES, want_K)
             es = np.empty(LANES, np.int64)
             for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], LANES):
                 nl = min(LANES, chunk_ptr[ch + 1] - l0)
                 for w in range(nl):
                     es[w] = l0 + w
                 element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode,
-                              n0, act, lm_old, dt, True, vol_mode, fe, no_Ke, 0, lm_new, gp_out, status, theta,
+                              n0, act, lm_old, dt, want_K, vol_mode, fe, no_Ke, e_K0, lm_new, gp_out, status, theta,
                               work, slot, data)

@@ -159,6 +159,21 @@ def scatter_chunks(conn, n_nodes, shared_eq=None, n_chunks=16):
     return chunk_ptr, chunks, colour_ptr
 
 
+def residual_chunks(n_elements: int, n_tasks: int, lanes: int):
+    """Chunks of one colour for a residual-only :func:`fullfem.fe.element.element_scatter_loop`:
+    ``n_tasks`` contiguous ranges of whole groups of ``lanes`` elements (the last one partial),
+    as ``(chunk_ptr, chunks, colour_ptr)`` of :func:`scatter_chunks`.
+
+    >>> [a.tolist() for a in residual_chunks(100, 3, 32)]
+    [[0, 32, 64, 100], [0, 1, 2], [0, 3]]
+    """
+    n_groups = -(-int(n_elements) // int(lanes))
+    n_tasks = max(1, min(int(n_tasks), n_groups))
+    groups = np.arange(n_tasks + 1, dtype=np.int64) * n_groups // n_tasks
+    chunk_ptr = np.minimum(groups * lanes, n_elements).astype(np.int64)
+    return chunk_ptr, np.arange(n_tasks, dtype=np.int64), np.array([0, n_tasks], np.int64)
+
+
 @njit(cache=True)
 def scatter_vector(fe, conn, f_node):
     """Nodal forces f_node (n,3) = sum of element vectors fe (m,24)."""

@@ -424,7 +424,9 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
                  lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0, n_tasks=0):
     """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e],
-    status[e], theta[e] (see :func:`element_one`), :data:`LANES` elements at a time
+    status[e], theta[e] (see :func:`element_one`), the element matrices as an (m, 24, 24) array
+    (the tests' reference: :class:`fullfem.fe.problem.Problem` assembles with
+    :func:`element_scatter_loop` alone), :data:`LANES` elements at a time
     (:func:`element_lanes`) in ``n_tasks`` parallel tasks of contiguous elements (0:
     :data:`MAX_TASKS`; a few per thread balance the load, each allocates its work arrays).
 
@@ -453,11 +455,15 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
 @njit(parallel=True, cache=True)
 def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
                          fib_par, n0, act, lm_old, dt, fe, lm_new, gp_out, status, theta, fib_mode, vol_mode, slot,
-                         data):
-    """Forces and tangent of every element, the element matrices added straight into the sparse
-    matrix data: data[slot[e, r, c]] += K_e[r, c], no (m, 24, 24) buffer (the entries nobody
-    needs, e.g. the prescribed rows, may all go to one last slot of data: its value is then
-    meaningless, as chunks of a colour add to it concurrently).
+                         data, want_K):
+    """Forces and (if ``want_K``) tangent of every element, the element matrices added straight
+    into the sparse matrix data: data[slot[e, r, c]] += K_e[r, c], no (m, 24, 24) buffer (the
+    entries nobody needs, e.g. the prescribed rows, may all go to one last slot of data: its
+    value is then meaningless, as chunks of a colour add to it concurrently). Without the
+    tangent (``slot``, ``data`` unused) any contiguous chunks in one colour will do
+    (:func:`fullfem.fe.assembly.residual_chunks`): :class:`fullfem.fe.problem.Problem` calls this one
+    parallel loop for both, so a cold start compiles one (~30 s each) instead of also
+    :func:`element_loop`.
 
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
     ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
@@ -467,9 +473,9 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
     """
     no_Ke = np.zeros((0, 24, 24))                 # element matrices go to data
-    # np.bool_ / np.int64 instead of literals: a literal argument would compile element_lanes
-    # (~45 s cold) once more, specialised for it, besides element_loop's
-    want_K, e_K0 = np.bool_(True), np.int64(0)
+    # np.int64 instead of a literal 0: a literal argument would compile element_lanes (~45 s
+    # cold) once more, specialised for it, besides element_loop's and element_one's
+    e_K0 = np.int64(0)
     for g in range(colour_ptr.size - 1):
         for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
             ch = chunks[colour_ptr[g] + j]

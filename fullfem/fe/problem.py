@@ -35,9 +35,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fullfem.fe.assembly import SparsityPattern, scatter_chunks, scatter_vector
+from fullfem.fe.assembly import SparsityPattern, residual_chunks, scatter_chunks, scatter_vector
 from fullfem.fe.dofs import DofMap, RigidSection
-from fullfem.fe.element import DEFAULT_VOLUMETRIC, N_GP_OUT, VOLUMETRIC, element_loop, element_scatter_loop
+from fullfem.fe.element import DEFAULT_VOLUMETRIC, LANES, N_GP_OUT, VOLUMETRIC, element_scatter_loop
 from fullfem.fe.material import DEFAULT_FIBRE_STRETCH, FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
 from fullfem.mesh.hex8 import DN_GAUSS
 from fullfem.mesh.hexmesh import Mesh
@@ -193,7 +193,8 @@ class Problem:
         self.f_elem = np.zeros((m, 24))        # element internal nodal forces, nN
         # work buffers
         self._fe = np.zeros((m, 24))
-        self._no_Ke = np.zeros((0, 24, 24))   # residual-only kernel calls write no element matrix
+        self._no_slot = np.zeros((0, 24, 24), np.int32)   # residual-only kernel calls scatter no matrix
+        self._no_data = np.zeros(0)
         self._lm_trial = self.lm.copy()
         self._lm_rate = np.zeros((m, 8))     # CE stretch rate of the last committed step, 1/s
         #: callables ``hook(dt_s, record, wall_s)`` run after every step attempt (``record``: its
@@ -266,13 +267,12 @@ class Problem:
         if want_K:
             slot, n_ff, n_fp, chunk_ptr, chunks, colour_ptr = self._free_partition()[5]
             data = np.zeros(n_ff + n_fp + 1)       # [free-free | free-prescribed | the rest]
-            element_scatter_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, chunk_ptr, chunks, colour_ptr,
-                                 *args, *trial, self._fib_mode, self._vol_mode, slot, data)
-        else:
-            fe, lm_trial, gp_trial, status, theta = trial
-            element_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, 0, self.mesh.n_elements, *args, False,
-                         fe, self._no_Ke, lm_trial, gp_trial, status, theta, self._fib_mode, self._vol_mode,
-                         2 * numba.get_num_threads())
+        else:                                      # contiguous chunks, two per thread, one colour
+            slot, data = self._no_slot, None
+            chunk_ptr, chunks, colour_ptr = residual_chunks(self.mesh.n_elements, 2 * numba.get_num_threads(), LANES)
+        element_scatter_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, chunk_ptr, chunks, colour_ptr,
+                             *args, *trial, self._fib_mode, self._vol_mode, slot,
+                             self._no_data if data is None else data, bool(want_K))
         t1 = time.perf_counter()
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
         self.last_assembly_s = {"element_kernel": t1 - t0, "scatter": time.perf_counter() - t1}

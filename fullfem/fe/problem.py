@@ -268,11 +268,10 @@ class Problem:
             slot, n_ff, n_fp, chunk_ptr, chunks, colour_ptr = self._free_partition()[5]
             data = np.zeros(n_ff + n_fp + 1)       # [free-free | free-prescribed | the rest]
         else:                                      # contiguous chunks, two per thread, one colour
-            slot, data = self._no_slot, None
+            slot, data = self._no_slot, self._no_data
             chunk_ptr, chunks, colour_ptr = residual_chunks(self.mesh.n_elements, 2 * numba.get_num_threads(), LANES)
         element_scatter_loop(self.mesh.nodes, self.mesh.hexes, u, DN_GAUSS, chunk_ptr, chunks, colour_ptr,
-                             *args, *trial, self._fib_mode, self._vol_mode, slot,
-                             self._no_data if data is None else data, bool(want_K))
+                             *args, *trial, self._fib_mode, self._vol_mode, slot, data, bool(want_K))
         t1 = time.perf_counter()
         scatter_vector(self._fe, self.mesh.hexes, self._f_node_trial)
         self.last_assembly_s = {"element_kernel": t1 - t0, "scatter": time.perf_counter() - t1}

@@ -421,9 +421,9 @@ class ReusedLUSolver(LinearSolver):
     ``n_krylov`` count the two kinds of solve, ``n_krylov_iterations`` the GMRES
     iterations. The next solve refactors (the LU is *stale*) when a solve needed more
     than ``stale_iterations``, or when the iterations beyond those of the solve with the
-    fresh factors (of a seed: of its first solve) add up to ``factor_cost_iterations``, the cost of a factorisation in
-    GMRES iterations (rent or buy, :meth:`_drifted`; measured: ~30 on the 'coarse'
-    bundle, 40-60 on 'medium' and 'source'). The decisions count iterations, not
+    fresh factors (of a seed: of its first solve) add up to ``factor_cost_iterations``, the
+    cost of a factorisation in GMRES iterations (rent or buy, :meth:`_drifted`; measured:
+    ~30 on the 'coarse' bundle, 40-60 on 'medium' and 'source'). The decisions count iterations, not
     seconds, so that results do not depend on the machine's speed or load. Measured on
     the 'source' bundle with SuperLU factors, 0.1 s clamps (benchmarks/bundle_bench.py):
     p = 0.1/0.15/0.2 102/97/73 s before, 101/82/60 s with it, p = 0.3/0.4 46/35 -> 56/42 s
@@ -577,16 +577,13 @@ class ReusedLUSolver(LinearSolver):
         # body's soft modes) are redone in float64, from then on for this size; if even that
         # fails (unsuitable diagonal pivots), the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
-        if ok:
-            self._baseline_its = max(2, self.last_iterations)
-            return x
-        if self.last_dtype == "float32":
+        if not ok and self.last_dtype == "float32":
             self._double_sizes.add(n)
             self._factor(K, near_null, np.float64)
             x, ok = self._krylov(K, b, tol)
-            if ok:
-                self._baseline_its = max(2, self.last_iterations)
-                return x
+        if ok:
+            self._baseline_its = max(2, self.last_iterations)     # the fresh factors' count
+            return x
         self._lu = None
         return SuperLUSolver().solve(K, b, tol, near_null)
 

@@ -21,7 +21,8 @@ from fullfem.solve.newton import ACCURATE_LINEAR_RTOL, newton
 
 # final-step forces (nN) of the 10 x 10 x 100 block with a direct solve per Newton iteration
 # (pypardiso, ``python benchmarks/passive_block.py --material mooney-rivlin --nx 10 --ny 10
-# --nz 100 --grip free|rigid --solver pardiso``; SuperLU gives the same to 1e-10)
+# --nz 100 --grip free|rigid --solver pardiso``; SuperLU gives the same to 1e-10, and
+# ``stretch_block`` with "pardiso" at rtol 1e-10 the same to 2e-13)
 DIRECT_10x10x100 = {"free": 1724.6020318905776, "rigid": 1741.4108306289472}
 
 
@@ -70,9 +71,16 @@ def test_auto_solver_converges_like_a_direct_solve(n, grip):
 
 @pytest.mark.parametrize("grip", ["free", "rigid"])
 def test_auto_solver_converges_on_the_fine_block(grip):
-    f_auto, recs = stretch_block((10, 100), grip, "auto")
+    """The issue's fine case converges at Newton's default tolerance; the force is checked
+    at rtol 1e-10. At the default, the free residual (~2e-3 nN) allows ~1e-6 of the force,
+    which is round-off dependent: a clean CI machine measured 1.1e-6 on the rigid block
+    where this machine gives 5e-9. At 1e-10 this machine gives 2.5e-9 (rigid), 5e-11 (free)."""
+    _, recs = stretch_block((10, 100), grip, "auto")
     assert all(r.converged for r in recs)
-    assert f_auto[-1] == pytest.approx(DIRECT_10x10x100[grip], rel=1e-6)
+    assert max(r.iterations for r in recs) <= 6
+    f_auto, recs = stretch_block((10, 100), grip, "auto", rtol=1e-10)
+    assert all(r.converged for r in recs)
+    assert f_auto[-1] == pytest.approx(DIRECT_10x10x100[grip], rel=1e-7)
 
 
 def test_without_the_retry_the_free_block_stalls():

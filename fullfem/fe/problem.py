@@ -29,6 +29,7 @@ Examples
 """
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 
@@ -44,6 +45,8 @@ from fullfem.mesh.hexmesh import Mesh
 from fullfem.solve.linear import NearNull, make_linear_solver, rigid_body_modes
 from fullfem.solve.newton import ConvergenceError, NewtonRecord, newton
 
+# tangent buffers kept for reuse by :meth:`Problem.assemble` (at most; each n_ff + n_fp + 1 floats)
+TANGENT_POOL = 3
 REUSE_SAFETY = 0.1       # reuse the last tangent when last predictor residual x last ratio <= this x rtol
 
 
@@ -195,6 +198,7 @@ class Problem:
         self._fe = np.zeros((m, 24))
         self._no_slot = np.zeros((0, 24, 24), np.int32)   # residual-only kernel calls scatter no matrix
         self._no_data = np.zeros(0)
+        self._tangent_pool: list = []          # tangent buffers for reuse (:meth:`_tangent_buffer`)
         self._lm_trial = self.lm.copy()
         self._lm_rate = np.zeros((m, 8))     # CE stretch rate of the last committed step, 1/s
         #: callables ``hook(dt_s, record, wall_s)`` run after every step attempt (``record``: its
@@ -266,7 +270,7 @@ class Problem:
         t0 = time.perf_counter()
         if want_K:
             slot, n_ff, n_fp, chunk_ptr, chunks, colour_ptr = self._free_partition()[5]
-            data = np.zeros(n_ff + n_fp + 1)       # [free-free | free-prescribed | the rest]
+            data = self._tangent_buffer(n_ff + n_fp + 1)   # [free-free | free-prescribed | the rest]
         else:                                      # contiguous chunks, two per thread, one colour
             slot, data = self._no_slot, self._no_data
             chunk_ptr, chunks, colour_ptr = residual_chunks(self.mesh.n_elements, 2 * numba.get_num_threads(), LANES)
@@ -278,6 +282,22 @@ class Problem:
         f_eq = np.bincount(self.dofs.nd2eq, self._f_node_trial.ravel(), minlength=self.dofs.n_eq)
         ok = not self._status.any()
         return f_eq, (data if want_K else None), ok
+
+    def _tangent_buffer(self, n):
+        """A zeroed tangent buffer of ``n`` floats: one of the last :data:`TANGENT_POOL` that
+        nothing references any more (no CSR view of it alive: a kept tangent keeps its buffer),
+        else a new one. Reusing mapped memory matters: the pages of a fresh ``np.zeros`` (47 MB for
+        the source bundle) are mapped one by one as the parallel kernel first writes them, and
+        those page faults made a two-thread tangent assembly of the bundle take 157-174 ms
+        (median) instead of 90-92 ms (``benchmarks/fe_assembly.py`` measures it)."""
+        for buf in self._tangent_pool:
+            if buf.size == n and sys.getrefcount(buf) <= 3:    # the list, ``buf``, the argument
+                buf.fill(0.0)
+                return buf
+        buf = np.zeros(n)
+        keep = [b for b in self._tangent_pool if b.size == n]
+        self._tangent_pool = keep[max(0, len(keep) + 1 - TANGENT_POOL):] + [buf]
+        return buf
 
     def _free_partition(self):
         key = self.dofs.is_prescribed.tobytes()

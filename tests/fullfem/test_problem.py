@@ -241,6 +241,38 @@ def test_chunked_tangent_scatter_equals_element_sum_and_ignores_thread_count(fix
     np.testing.assert_allclose(runs[0], ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
+def test_assemble_reuses_only_tangent_buffers_nothing_references():
+    """Problem.assemble recycles its tangent buffers (their pages are mapped already), but never
+    one that a kept tangent still views: that tangent keeps its values, and a recycled buffer
+    starts from zero (the same sums bit for bit)."""
+    mesh = distorted_cube(3, seed=1)[0]
+    bc = DofMap(mesh.n_nodes)
+    bc.fix(mesh.nodes_where(2, 0.0))
+    bc.fix(mesh.nodes_where(2, 1.0), 2, 0.01)
+    prob = Problem(mesh, bc, matrix=spec_matrix(PS.matrix), fibre_params=[FAST])
+    act = np.ones(mesh.n_elements)
+    U = np.random.default_rng(2).uniform(-0.01, 0.01, bc.n_eq)
+
+    def tangent(U):                                   # the CE update started from lm each time
+        prob._guess_ce_state(1e-3)
+        return prob.assemble(U, 1e-3, act)[1]
+
+    first = tangent(U)
+    ref = first.copy()
+    K_kept = prob._tangent_blocks(first)[0]           # a live view: its buffer must not be reused
+    address = first.ctypes.data
+    del first
+    second = tangent(0.5 * U)
+    assert second.ctypes.data != address
+    assert np.array_equal(K_kept.data, ref[:K_kept.data.size])
+    del K_kept
+    third = tangent(U)             # the first buffer again, refilled from zero
+    assert third.ctypes.data == address
+    assert np.array_equal(third[:-1], ref[:-1])       # (the last slot collects the prescribed rows)
+    fourth = tangent(U)            # ``third`` is held: a fresh or other buffer
+    assert fourth.ctypes.data != third.ctypes.data and np.array_equal(fourth[:-1], ref[:-1])
+
+
 def test_scatter_chunks_of_one_colour_share_no_node_or_shared_equation():
     from fullfem.fe.assembly import scatter_chunks
     mesh = block_mesh(10.0, 10.0, 40.0, 3, 3, 12)

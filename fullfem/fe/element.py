@@ -43,11 +43,29 @@ N_GP_OUT = 3
 # instructions. W is read from the arrays at run time on purpose: with a compile-time trip count
 # LLVM unrolls the lane loops fully and then leaves them scalar. The matrix-law and CE point
 # functions are called lane by lane.
-LANES = 32
+LANES = 128
+# A lane group of 128 elements (at most: :func:`lane_width`) spreads the fixed cost of the
+# hundreds of short lane loops of every Gauss point over more elements: source bundle tangent
+# assembly, two threads, 89 ms against 96 ms for 32 lanes and 92 ms for 256 (the work arrays of
+# 256 lanes outgrow the 2 MB L2 cache); lanes compute independently, so results are the same
+# bit for bit whatever the width.
 # No fast-math, not even FMA contraction: with it the compiled lane kernel rounded differently
 # when freshly compiled and when loaded from numba's cache (element forces by ~1e-12 relative),
 # so results depended on the state of the cache (a Dask worker compiling afresh against a serial
 # run reading the cache); contraction was worth 5-7 % of a tangent evaluation.
+
+
+@njit(cache=True)
+def lane_width(n):
+    """Lanes of the work arrays for a run of ``n`` elements: its lane groups (of at most
+    :data:`LANES`) balanced, rounded up to a multiple of 8, so a short run (a fibre's chunk of 48
+    elements) computes few padding lanes.
+
+    >>> [int(lane_width(n)) for n in (5, 48, 128, 129, 1531)]
+    [8, 48, 128, 72, 128]
+    """
+    groups = max(1, (n + LANES - 1) // LANES)
+    return min(LANES, ((n + groups - 1) // groups + 7) // 8 * 8)
 
 
 @njit(cache=True)
@@ -422,12 +440,13 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
 
 @njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
-                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0, n_tasks=0):
+                 lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0, n_tasks=0,
+                 lanes=0):
     """Elements e0 <= e < e1 in parallel: fe[e], Ke[e - e0] (if want_K), lm_new[e], gp_out[e],
     status[e], theta[e] (see :func:`element_one`), the element matrices as an (m, 24, 24) array
     (the tests' reference: :class:`fullfem.fe.problem.Problem` assembles with
-    :func:`element_scatter_loop` alone), :data:`LANES` elements at a time
-    (:func:`element_lanes`) in ``n_tasks`` parallel tasks of contiguous elements (0:
+    :func:`element_scatter_loop` alone), ``lanes`` elements at a time (0: :data:`LANES`;
+    :func:`element_lanes`) in ``n_tasks`` parallel tasks of contiguous elements (0:
     :data:`MAX_TASKS`; a few per thread balance the load, each allocates its work arrays).
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
@@ -435,16 +454,17 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
     vol_mode 0: Q1/P0 mean dilatation, 1: full integration.
     """
-    n_groups = (e1 - e0 + LANES - 1) // LANES
+    W = lanes if lanes > 0 else LANES
+    n_groups = (e1 - e0 + W - 1) // W
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
     no_slots = np.zeros((0, 24, 24), np.int32)    # element matrices go to Ke
     no_data = np.zeros(0)
     for t in prange(n_tasks):
-        work = lane_scratch(LANES, want_K)    # once per task (~250 kB with the tangent's)
-        es = np.empty(LANES, np.int64)
+        work = lane_scratch(W, want_K)        # once per task (~1.3 MB with the tangent's, 128 lanes)
+        es = np.empty(W, np.int64)
         for gi in range(t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks):
-            l0 = e0 + gi * LANES
-            nl = min(LANES, e1 - l0)
+            l0 = e0 + gi * W
+            nl = min(W, e1 - l0)
             for w in range(nl):
                 es[w] = l0 + w
             element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0,
@@ -467,7 +487,7 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
 
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
     ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
-    :data:`LANES` elements at a time in element order), the colours one after the other. Chunks
+    :func:`lane_width` elements at a time in element order), the colours one after the other. Chunks
     of one colour must never share a slot but that last one (:func:`fullfem.fe.assembly.scatter_chunks`),
     so every other entry of data is summed in the same order whatever the thread count.
     fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
@@ -479,10 +499,11 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     for g in range(colour_ptr.size - 1):
         for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
             ch = chunks[colour_ptr[g] + j]
-            work = lane_scratch(LANES, want_K)
-            es = np.empty(LANES, np.int64)
-            for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], LANES):
-                nl = min(LANES, chunk_ptr[ch + 1] - l0)
+            W = lane_width(chunk_ptr[ch + 1] - chunk_ptr[ch])
+            work = lane_scratch(W, want_K)
+            es = np.empty(W, np.int64)
+            for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], W):
+                nl = min(W, chunk_ptr[ch + 1] - l0)
                 for w in range(nl):
                     es[w] = l0 + w
                 element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode,

@@ -1,11 +1,11 @@
-"""element_loop (LANES elements at once through element_lanes, a partial last lane group, a
+"""element_loop (32 elements at once through element_lanes, a partial last lane group, a
 sub-range) against element_one (one lane), element by element: the lanes' gather, padding,
 failed lanes and scatter. The arithmetic itself is checked against central differences and
 analytic solutions in test_fe_element.py and the patch tests."""
 import numpy as np
 import pytest
 
-from fullfem.fe.element import LANES, element_loop, element_one
+from fullfem.fe.element import element_loop, element_one
 from fullfem.fe.material import mooney_rivlin, neo_hookean, spec_matrix
 from fullfem.mesh.hex8 import DN_GAUSS
 from fullfem.mesh.hexmesh import block_mesh
@@ -43,7 +43,8 @@ def test_lanes_equal_element_one(fib_mode, vol_mode, want_K):
     b = mixed_block()
     ne = b["conn"].shape[0]
     e0, e1 = 3, ne                               # a sub-range: Ke is indexed e - e0
-    assert (e1 - e0) % LANES != 0
+    W = 32                                       # lanes: three groups, the last one partial
+    assert (e1 - e0) % W != 0
     law = np.array([m.law for m in MATS])
     par = np.stack([m.params for m in MATS])
     fe, Ke = np.full((ne, 24), 7.0), np.full((e1 - e0, 24, 24), 7.0)
@@ -51,8 +52,8 @@ def test_lanes_equal_element_one(fib_mode, vol_mode, want_K):
     st, th = np.full(ne, -1, np.int64), np.zeros(ne)
     dt = 1e-3
     element_loop(b["X"], b["conn"], b["u"], DN_GAUSS, e0, e1, b["mat_of"], law, par, b["fib_of"], FP, b["n0"],
-                 b["act"], b["lm"], dt, want_K, fe, Ke, lm_new, gp, st, th, fib_mode, vol_mode)
-    assert st[9] == 1 and (st[e0:e1] == 0).sum() > LANES    # failed and sound elements share lanes
+                 b["act"], b["lm"], dt, want_K, fe, Ke, lm_new, gp, st, th, fib_mode, vol_mode, 0, W)
+    assert st[9] == 1 and (st[e0:e1] == 0).sum() > W        # failed and sound elements share lanes
     for e in range(e0, e1):
         fe1, Ke1, gp1 = np.zeros(24), np.zeros((24, 24)), np.full((8, 3), 7.0)
         lm1 = b["lm"][e].copy()

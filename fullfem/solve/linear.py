@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from fullfem.solve.csr import matvec
 from fullfem.solve.fgmres import fgmres
 from fullfem.solve.pardiso import PardisoError, PardisoLDL, pardiso_function
 
@@ -534,10 +535,10 @@ class ReusedLUSolver(LinearSolver):
 
     def _krylov(self, K, b, tol):
         """Flexible GMRES (:func:`fgmres`) preconditioned by the stored LU; returns (x, converged)."""
-        x, its = fgmres(lambda v: K @ v, self._lu.solve, b, tol, self.max_krylov)
+        x, its = fgmres(lambda v: matvec(K, v), self._lu.solve, b, tol, self.max_krylov)
         self.last_iterations = its
         self.n_krylov_iterations += its
-        ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(K @ x - b) <= 1.01 * tol * np.linalg.norm(b))
+        ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(matvec(K, x) - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
 
     def _drifted(self) -> bool:

@@ -134,3 +134,19 @@ def test_linear_solver_interface_and_problem_solver_methods():
         prob.reset_time(float("nan"))
     mesh, prob2, _ = uniaxial_problem(n=(2, 2, 4), solver="superlu")
     assert prob2.factor_tangent(1e-3) is None                   # keeps no factors
+
+
+def test_parallel_csr_matvec_equals_scipy_bit_for_bit():
+    """fullfem.solve.csr.matvec (rows in parallel above PARALLEL_MIN_NNZ entries) sums each row
+    in scipy's order: the same product bit for bit, empty rows included, and scipy's below."""
+    import scipy.sparse as sp
+    from fullfem.solve.csr import PARALLEL_MIN_NNZ, matvec
+    rng = np.random.default_rng(3)
+    K = sp.random(3000, 3000, density=0.04, format="csr", random_state=4)
+    K = sp.diags(np.where(rng.random(3000) < 0.05, 0.0, 1.0)) @ K        # some empty rows
+    K = K.tocsr()
+    assert K.nnz >= PARALLEL_MIN_NNZ and (np.diff(K.indptr) == 0).any()
+    x = rng.standard_normal(3000)
+    assert np.array_equal(matvec(K, x), K @ x)
+    small = K[:200, :200].tocsr()
+    assert small.nnz < PARALLEL_MIN_NNZ and np.array_equal(matvec(small, x[:200]), small @ x[:200])

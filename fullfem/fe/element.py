@@ -269,10 +269,14 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                     st[w] = 2
                 if w < nl and st[w] != 1:
                     lm_new[e, q] = lmn
-                for a in range(4):
-                    g1[a] += p * sg[a]
-                    for b in range(4):
-                        H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
+                if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
+                    g1[3] += p * sg[3]
+                    H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
+                else:
+                    for a in range(4):
+                        g1[a] += p * sg[a]
+                        for b in range(4):
+                            H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
             elif w < nl and st[w] != 1:
                 lm_new[e, q] = lm_old[e, q]
             pf[w] = p

@@ -206,9 +206,22 @@ def gauss_energy_derivs(law, mp, I1, I2, J, g, H, sg, sh):
     ``sg`` (4) and ``sh`` (4,4) are scratch arrays. Returns W_g (kPa).
     """
     if law == 0:                                   # SPEC
-        s = _iso_I1(I1, J, sg, sh)
+        # W_g = f(I1~): _iso_I1 and _add_composed written out for the entries they make nonzero
+        # (the same operations: the others would add exact zeros), a sixth of a residual
+        j23 = J ** (-2.0 / 3.0)
+        s = j23 * I1
+        s2 = -2.0 / 3.0 * j23 / J * I1             # dI1~/dJ; dI1~/dI1 = j23
+        h02 = -2.0 / 3.0 * j23 / J                 # d2I1~/dI1dJ
+        h22 = 10.0 / 9.0 * j23 / (J * J) * I1      # d2I1~/dJ2
         e = mp[0] * math.exp(mp[1] * (s - 3.0))
-        _add_composed(g, H, e * mp[1], e * mp[1] * mp[1], sg, sh)
+        f1 = e * mp[1]
+        f2 = e * mp[1] * mp[1]
+        g[0] += f1 * j23
+        g[2] += f1 * s2
+        H[0, 0] += f2 * j23 * j23
+        H[0, 2] += f2 * j23 * s2 + f1 * h02
+        H[2, 0] += f2 * s2 * j23 + f1 * h02
+        H[2, 2] += f2 * s2 * s2 + f1 * h22
         return e
     elif law == 1:                                 # Mooney-Rivlin (uncoupled)
         s = _iso_I1(I1, J, sg, sh)

@@ -65,7 +65,7 @@ def lane_width(n):
     [8, 48, 128, 72, 128]
     """
     groups = max(1, (n + LANES - 1) // LANES)
-    return min(LANES, ((n + groups - 1) // groups + 7) // 8 * 8)
+    return max(8, min(LANES, ((n + groups - 1) // groups + 7) // 8 * 8))
 
 
 @njit(cache=True)

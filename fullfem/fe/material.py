@@ -207,7 +207,8 @@ def gauss_energy_derivs(law, mp, I1, I2, J, g, H, sg, sh):
     """
     if law == 0:                                   # SPEC
         # W_g = f(I1~): _iso_I1 and _add_composed written out for the entries they make nonzero
-        # (the same operations: the others would add exact zeros), a sixth of a residual
+        # (the same operations; the others only added exact zeros): the law through them was
+        # about a quarter of a source-bundle residual (17 of 59 ms, one thread)
         j23 = J ** (-2.0 / 3.0)
         s = j23 * I1
         s2 = -2.0 / 3.0 * j23 / J * I1             # dI1~/dJ; dI1~/dI1 = j23

@@ -288,8 +288,8 @@ class Problem:
         nothing references any more (no CSR view of it alive: a kept tangent keeps its buffer),
         else a new one. Reusing mapped memory matters: the pages of a fresh ``np.zeros`` (47 MB for
         the source bundle) are mapped one by one as the parallel kernel first writes them, and
-        those page faults made a two-thread tangent assembly of the bundle take 157-174 ms
-        (median) instead of 90-92 ms (``benchmarks/fe_assembly.py`` measures it)."""
+        those page faults made the bundle's two-thread element kernel take 157-174 ms (median of
+        9) instead of 90-92 ms (``benchmarks/fe_assembly.py`` times whole assemblies)."""
         for buf in self._tangent_pool:
             if buf.size == n and sys.getrefcount(buf) <= 3:    # the list, ``buf``, the argument
                 buf.fill(0.0)

@@ -1,8 +1,9 @@
 """A CSR matrix-vector product parallel over rows, for the Krylov solvers' large tangents.
 
-scipy's ``K @ x`` runs on one thread: 7.6 ms for the source bundle's free-free tangent
-(81k equations, 5.9M entries), a sixth of a preconditioned GMRES iteration. Each row is summed
-in scipy's order (left to right from 0), so the product is the same bit for bit.
+scipy's ``K @ x`` runs on one thread: 6.5 ms (median of 50; 7.6 ms in a profiled clamp) for the
+source bundle's free-free tangent (76k free equations, 5.7M entries), about a sixth of a
+preconditioned GMRES iteration; this one 4.9 ms on two threads. Each row is summed in scipy's
+order (left to right from 0), so the product is the same bit for bit.
 
 Examples
 --------

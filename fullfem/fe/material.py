@@ -145,16 +145,24 @@ def _add_composed(g, H, f1, f2, s_grad, s_hess):
 
 
 @njit(cache=True)
+def _iso_I1_parts(I1, J):
+    """I1~ = J^(-2/3) I1 and its nonzero derivatives over (I1, I2, J, I4):
+    (I1~, dI1~/dI1, dI1~/dJ, d2I1~/dI1dJ, d2I1~/dJ2)."""
+    j23 = J ** (-2.0 / 3.0)
+    return j23 * I1, j23, -2.0 / 3.0 * j23 / J * I1, -2.0 / 3.0 * j23 / J, 10.0 / 9.0 * j23 / (J * J) * I1
+
+
+@njit(cache=True)
 def _iso_I1(I1, J, sg, sh):
     """I1~ = J^(-2/3) I1 with its gradient and Hessian over (I1, I2, J, I4)."""
-    j23 = J ** (-2.0 / 3.0)
+    s, s0, s2, h02, h22 = _iso_I1_parts(I1, J)
     sg[:] = 0.0
     sh[:, :] = 0.0
-    sg[0] = j23
-    sg[2] = -2.0 / 3.0 * j23 / J * I1
-    sh[0, 2] = sh[2, 0] = -2.0 / 3.0 * j23 / J
-    sh[2, 2] = 10.0 / 9.0 * j23 / (J * J) * I1
-    return j23 * I1
+    sg[0] = s0
+    sg[2] = s2
+    sh[0, 2] = sh[2, 0] = h02
+    sh[2, 2] = h22
+    return s
 
 
 @njit(cache=True)
@@ -209,11 +217,7 @@ def gauss_energy_derivs(law, mp, I1, I2, J, g, H, sg, sh):
         # W_g = f(I1~): _iso_I1 and _add_composed written out for the entries they make nonzero
         # (the same operations; the others only added exact zeros): the law through them was
         # about a quarter of a source-bundle residual (17 of 59 ms, one thread)
-        j23 = J ** (-2.0 / 3.0)
-        s = j23 * I1
-        s2 = -2.0 / 3.0 * j23 / J * I1             # dI1~/dJ; dI1~/dI1 = j23
-        h02 = -2.0 / 3.0 * j23 / J                 # d2I1~/dI1dJ
-        h22 = 10.0 / 9.0 * j23 / (J * J) * I1      # d2I1~/dJ2
+        s, j23, s2, h02, h22 = _iso_I1_parts(I1, J)
         e = mp[0] * math.exp(mp[1] * (s - 3.0))
         f1 = e * mp[1]
         f2 = e * mp[1] * mp[1]

@@ -10,6 +10,16 @@ once per sparsity pattern and reused by later factorisations; numerical factoris
 1.9 s in float64, 1.1 s in float32; one solve 0.051 s in float64, 0.032 s in float32
 (pypardiso's: 0.13 s, its refinement steps included). The solves are not refined:
 the caller's flexible GMRES refines (:class:`fullfem.solve.linear.ReusedLUSolver`).
+
+Reproducibility: on more than one MKL thread PARDISO schedules its work dynamically, so
+factors and solves vary in the last bits from run to run (2-21 of 60 factor-and-solves of the
+'coarse' bundle tangent differed; repeated solves with one set of factors of the 'source'
+bundle too), and results then agree to Newton's tolerance, not bit for bit. With
+``MKL_NUM_THREADS=1`` (as in the workflows' Dask workers) or ``MKL_CBWR=AUTO`` (MKL's
+conditional numerical reproducibility, read when MKL loads; the test suite sets it) they are
+bit for bit the same. Measured cost of ``MKL_CBWR=AUTO`` on 2 threads: refactorisations level,
+triangular solves 1.7-2x slower ('source' bundle float32 54 against 27-33 ms, 'source' fibre
+0.57 against 0.31-0.33 ms), about what one thread costs.
 """
 from __future__ import annotations
 

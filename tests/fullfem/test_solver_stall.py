@@ -135,14 +135,17 @@ def test_newton_retries_accurately_after_stagnation():
 
 
 def test_solver_info_names_the_factorisation_used():
-    from fullfem.solve.linear import solver_info
+    from fullfem.solve.linear import PARDISO_MIN_EQ, pardiso_available, solver_info
     mesh = block_mesh(50.0, 50.0, 500.0, 3, 3, 30)
     bc = DofMap(mesh.n_nodes)
     bc.fix(mesh.nodes_where(2, 0.0))
     top = mesh.nodes_where(2, 500.0)
     bc.fix(top, 2, 0.0)
-    for name, fact in (("auto", "superlu"), ("superlu", "superlu"), ("lu_reuse", "superlu")):
+    for name in ("auto", "superlu", "lu_reuse"):
         prob = Problem(mesh, bc, matrix=mooney_rivlin(1.25, 0.0, 1000.0), linear_solver=name)
+        n_free = int((~prob.dofs.is_prescribed).sum())              # 1424: PARDISO's LDL^T if installed
+        big = pardiso_available() and n_free >= PARDISO_MIN_EQ
+        fact = "superlu" if name == "superlu" or not big else "pardiso_ldl"
         assert solver_info(prob.linear_solver)["factorisation"] in ("none", "superlu")
         prob.dofs.set_values(top, 2, 5.0)
         prob.step(dt=1.0)

@@ -217,9 +217,9 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
         for w in range(W):
             fe[r, w] = 0.0
             G[r, w] = 0.0
-    if want_K:
+    if want_K:                         # only the upper block triangle is accumulated and read
         for r in range(24):
-            for c in range(24):
+            for c in range(r // 3 * 3, 24):
                 for w in range(W):
                     Ke[r, c, w] = 0.0
     for q in range(8):

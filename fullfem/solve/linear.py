@@ -43,11 +43,13 @@ from fullfem.solve.pardiso import PardisoError, PardisoLDL, pardiso_function
 AUTO_AMG_MIN_EQ = 120000
 ND_MIN_EQ = 5000          # below, MMD fills about as little and orders faster
 SINGLE_MIN_EQ = 40000     # lu_reuse factors in float32 from here (see ReusedLUSolver)
-# lu_reuse factors with MKL PARDISO from here, if pypardiso is installed. Measured (one thread,
-# refactor with the analysis reused / triangular solve, ms): 243 eq 1.3/0.05 vs SuperLU's
-# 0.6/0.03, 912 eq 3.6/0.09 vs 3.5/0.09 (level), 'medium' fibre 1.2k eq 7.1/0.13 vs 14/0.27,
-# 'source' fibre 2.6k eq 15/0.22 vs 40/0.66, 'coarse' bundle 6.4k eq 52/0.98 vs 141/2.1,
-# 'fine' fibre 19k eq 241/4.0 vs 1417/22 (was 20000: the source fibre clamp 0.56 -> 0.31-0.34 s)
+# lu_reuse factors with MKL PARDISO from here, if pypardiso is installed. Measured (PARDISO on
+# MKL's 2 threads, SuperLU on one; refactorisation with the analysis reused / triangular solve,
+# ms): 243 eq 1.3/0.05 against SuperLU's 0.6/0.03, 912 eq 3.6/0.09 against 3.5/0.09 (level),
+# 'medium' fibre 1.2k eq 7.1/0.13 against 14/0.27, 'source' fibre 2.6k eq 15/0.22 against
+# 40/0.66 (PARDISO on one thread, as in the Dask workers: 11-12/0.52-0.62), 'coarse' bundle
+# 6.4k eq 52/0.98 against 141/2.1, 'fine' fibre 19k eq 241/4.0 against 1417/22. Was 20000:
+# the source fibre's load clamp took 0.53-0.58 s instead of 0.30-0.35 s (fibre_protocols.py).
 PARDISO_MIN_EQ = 1000
 
 

@@ -12,9 +12,9 @@ once per sparsity pattern and reused by later factorisations; numerical factoris
 the caller's flexible GMRES refines (:class:`fullfem.solve.linear.ReusedLUSolver`).
 
 Reproducibility: on more than one MKL thread PARDISO schedules its work dynamically, so
-factors and solves vary in the last bits from run to run (2-21 of 60 factor-and-solves of the
-'coarse' bundle tangent differed; repeated solves with one set of factors of the 'source'
-bundle too), and results then agree to Newton's tolerance, not bit for bit. With
+factors and solves vary in the last bits from run to run (of the 'coarse' bundle tangent, 2 and
+6 of 40 factor-and-solves differed from the first, 21 of 60 with the other core busy; repeated
+solves with one set of factors of the 'source' bundle too), and results then agree to Newton's tolerance, not bit for bit. With
 ``MKL_NUM_THREADS=1`` (as in the workflows' Dask workers) or ``MKL_CBWR=AUTO`` (MKL's
 conditional numerical reproducibility, read when MKL loads; the test suite sets it) they are
 bit for bit the same. Measured cost of ``MKL_CBWR=AUTO`` on 2 threads: refactorisations level,

@@ -410,8 +410,10 @@ class AutoSolver(LinearSolver):
 class LUSeed:
     """Factors a :class:`ReusedLUSolver` can start from (:meth:`ReusedLUSolver.reset`).
 
-    ``lu`` becomes None when the solver that holds it refactors (only one factorisation is
-    kept in memory); the owner then computes a new seed.
+    The solver that holds it keeps it when it refactors (``keep_seed``, the default: a second
+    factorisation in memory), so every release can start from it again; without ``keep_seed``,
+    or when :meth:`ReusedLUSolver.factor` makes a new seed, ``lu`` becomes None and the owner
+    computes a new seed.
     """
 
     lu: object
@@ -443,8 +445,14 @@ class ReusedLUSolver(LinearSolver):
     memory (SuperLU); PARDISO's float32 factors solve in 0.032 s instead of 0.051 s and
     factor in 1.1 s instead of 1.9 s. GMRES refines to float64 accuracy. With PARDISO
     (from ``pardiso_min_eq`` equations) the same measurements give 0.1 s clamps of
-    9-35 s (p = 0.9 ... 0.1) instead of 11-91 s with SuperLU. At most one
-    factorisation is kept: refactoring drops a seed (:class:`LUSeed`) it started from.
+    9-35 s (p = 0.9 ... 0.1) instead of 11-91 s with SuperLU. Refactoring keeps a seed
+    (:class:`LUSeed`) it started from (``keep_seed``), so at most two factorisations are in
+    memory: the source bundle's float32 factors take 264 MB (66M entries), and keeping the
+    seed cut its force-velocity curve (benchmarks/bundle_bench.py, 10 loads, 2 cores, alternating
+    runs) from 134.7-136.6 s to 124.5-124.7 s (14 instead of 18 factorisations, 902 instead of
+    1,040 GMRES iterations, the same velocities to the 6 digits printed) at a peak of 1.68-1.69 GB
+    instead of 1.24-1.44 GB; with ``keep_seed=False`` a refactorisation drops it and frees its
+    memory, and the next release recomputes it.
     """
 
     name = "lu_reuse"
@@ -463,19 +471,23 @@ class ReusedLUSolver(LinearSolver):
 
     def factor(self, K, near_null=None) -> LUSeed:
         """Factor K now (it preconditions the next solves) and return the factors as a seed
-        for :meth:`reset`."""
+        for :meth:`reset`; a seed given before is dropped (its ``lu`` becomes None)."""
+        if self._seed is not None:
+            self._seed.lu = None
+            self._seed = None
         self._factor(K, near_null)
         self._seed = LUSeed(self._lu, self._n)
         return self._seed
 
     def __init__(self, max_krylov: int = 45, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None,
                  stale_iterations: int = 20, factor_cost_iterations: int | None = None,
-                 backend: str = "auto", pardiso_min_eq: int | None = None):
+                 backend: str = "auto", pardiso_min_eq: int | None = None, keep_seed: bool = True):
         if backend not in ("auto", "superlu", "pardiso"):
             raise ValueError(f"ReusedLUSolver: backend must be 'auto', 'superlu' or 'pardiso', got {backend!r}")
         if backend == "pardiso" and not pardiso_available():
             raise LinearSolverError("ReusedLUSolver backend 'pardiso' needs pypardiso (pip install pypardiso)")
         self.backend = backend
+        self.keep_seed = bool(keep_seed)
         self.pardiso_min_eq = PARDISO_MIN_EQ if pardiso_min_eq is None else int(pardiso_min_eq)
         self._pardiso = backend == "pardiso" or (backend == "auto" and pardiso_available())
         self.max_krylov = int(max_krylov)
@@ -516,9 +528,12 @@ class ReusedLUSolver(LinearSolver):
 
     def _factor(self, K, near_null=None, dtype=None):
         old, self._lu = self._lu, None           # free the old factors first (peak memory) ...
-        if self._seed is not None:               # ... including a seed's (its owner refactors)
-            self._seed.lu = None
-            self._seed = None
+        if self._seed is not None and self._seed.lu is old:
+            if self.keep_seed:                   # ... but a seed's, which stays for the next release
+                old = None
+            else:                                # ... including a seed's (its owner refactors)
+                self._seed.lu = None
+                self._seed = None
         if dtype is None:
             single = K.shape[0] >= self.single_min_eq and K.shape[0] not in self._double_sizes
             dtype = np.float32 if single else np.float64
@@ -551,8 +566,8 @@ class ReusedLUSolver(LinearSolver):
     def _drifted(self) -> bool:
         """Should the next solve refactor? Yes when the last solve needed more than
         ``stale_iterations``, or (rent or buy) when the iterations beyond the baseline have
-        added up to ``factor_cost_iterations`` (twice that for a seed, which the next release
-        would have to recompute): a tangent that has drifted from the factored one (e.g. slow
+        added up to ``factor_cost_iterations`` (twice that for a seed that refactoring would
+        drop, ``keep_seed=False``: the next release would have to recompute it): a tangent that has drifted from the factored one (e.g. slow
         fibres whose SE went slack after a light-load release) then costs at most about twice
         the best choice made in hindsight. The baseline is the solve with the fresh factors
         (what a refactorisation would bring the count back to), at least 2; a seed's, factored
@@ -563,8 +578,9 @@ class ReusedLUSolver(LinearSolver):
         if self._baseline_its is None:
             self._baseline_its = max(2, its)
         self._excess_its += max(0, its - self._baseline_its)
-        # refactoring a seed costs twice: the next release has to recompute the seed
-        price = self.factor_cost_iterations * (2 if self._seed is not None and self._lu is self._seed.lu else 1)
+        # refactoring a seed it drops costs twice: the next release has to recompute the seed
+        dropped = self._seed is not None and self._lu is self._seed.lu and not self.keep_seed
+        price = self.factor_cost_iterations * (2 if dropped else 1)
         return its > self.stale_iterations or self._excess_its > price
 
     def solve(self, K, b, tol, near_null=None):

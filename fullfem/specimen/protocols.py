@@ -278,8 +278,9 @@ class Specimen:
         'F'), computed once per specimen and mode and handed to the linear solver at the start
         of every release (None if the solver keeps no factorisation). It saves one
         factorisation per release (22 s on the 'source' bundle) and keeps every release
-        independent of the ones before it. A release that has to refactor drops the seed
-        (one factorisation in memory at a time); the next release recomputes it."""
+        independent of the ones before it. A release that has to refactor keeps the seed
+        beside its own factors (``ReusedLUSolver.keep_seed``); with a solver that drops it,
+        the next release recomputes it. One seed at a time: a new mode or dt replaces it."""
         p = self.problem
         if not p.linear_solver.keeps_factors:
             return None
@@ -288,7 +289,7 @@ class Specimen:
         dropped = seed is not None and seed.lu is None          # by a refactorisation
         if key not in self._seeds or dropped:
             P_iso = self.isometric_state()
-            self._seeds.clear()            # at most one stored factorisation (memory)
+            self._seeds.clear()            # one seed at a time (memory)
             if mode == "F":
                 p.set_force(self.grip, P_iso * self.area_um2)
             self._seeds[key] = p.factor_tangent(dt_s, self.activation)

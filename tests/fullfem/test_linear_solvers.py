@@ -55,8 +55,35 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
     assert run([3, 21, 3], stale_iterations=20) == [False, True]
     # solves no worse than the fresh one never refactor, even if a factorisation were free
     assert run([2, 2, 2, 2, 2], factor_cost_iterations=0) == [False] * 4
-    # a seed costs twice (the next release would recompute it): 10 ... 80 > 70
-    assert run([3] + [13] * 8 + [3], seed=True, factor_cost_iterations=35) == [False] * 8 + [True]
+    # a kept seed costs what any factorisation does: 10 ... 40 > 35
+    assert run([3] + [13] * 4 + [3], seed=True, factor_cost_iterations=35) == [False] * 4 + [True]
+    # a seed that refactoring drops costs twice (the next release would recompute it): 10 ... 80 > 70
+    assert run([3] + [13] * 8 + [3], seed=True, factor_cost_iterations=35, keep_seed=False) == [False] * 8 + [True]
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_a_kept_seed_survives_refactorisation(keep):
+    """With ``keep_seed`` (default) a refactorisation leaves the seed's factors alone, so the next
+    release starts from them again; without it they are freed and the seed is marked dropped."""
+    from fullfem.solve.linear import ReusedLUSolver
+    K, nn = block_tangent()
+    b = np.random.default_rng(7).standard_normal(K.shape[0])
+    r = ReusedLUSolver(keep_seed=keep)
+    seed = r.factor(K, nn)
+    r.reset(seed)
+    x0 = seed.lu.solve(b)
+    r._stale = True                                # the next solve refactors
+    x = r.solve(K, b, 1e-10, nn)
+    assert r.n_factor == 2 and r._lu is not seed.lu
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+    if keep:
+        assert np.array_equal(seed.lu.solve(b), x0)          # still the seed's own factors
+        r.reset(seed)
+        assert r._lu is seed.lu
+    else:
+        assert seed.lu is None
+    new = r.factor(K, nn)                         # a new seed replaces (and drops) the old one
+    assert seed.lu is None and new.lu is not None
 
 
 def test_reused_lu_drift_is_counted_from_the_solve_with_fresh_factors(monkeypatch):

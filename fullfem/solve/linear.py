@@ -51,6 +51,7 @@ SINGLE_MIN_EQ = 40000     # lu_reuse factors in float32 from here (see ReusedLUS
 # 6.4k eq 52/0.98 against 141/2.1, 'fine' fibre 19k eq 241/4.0 against 1417/22. Was 20000:
 # the source fibre's load clamp took 0.53-0.58 s instead of 0.30-0.35 s (fibre_protocols.py).
 PARDISO_MIN_EQ = 1000
+KEEP_SEED_MAX_MB = 512    # lu_reuse keeps a seed's factors up to this size (source bundle: 264 MB)
 
 
 class LinearSolverError(RuntimeError):
@@ -451,8 +452,11 @@ class ReusedLUSolver(LinearSolver):
     seed cut its force-velocity curve (benchmarks/bundle_bench.py, 10 loads, 2 cores, alternating
     runs) from 134.7-136.6 s to 124.5-124.7 s (14 instead of 18 factorisations, 902 instead of
     1,040 GMRES iterations, the same velocities to the 6 digits printed) at a peak of 1.68-1.69 GB
-    instead of 1.24-1.44 GB; with ``keep_seed=False`` a refactorisation drops it and frees its
-    memory, and the next release recomputes it.
+    instead of 1.24-1.44 GB. The first refactorisation beside a kept seed runs its own PARDISO
+    analysis (about 0.5-0.9 s on the source bundle). With ``keep_seed=False``, or factors larger
+    than ``keep_seed_max_mb`` (default ``KEEP_SEED_MAX_MB``; the 4x bundle's load clamp peaked at
+    6.7 GB keeping them, 4.4 GB without), a refactorisation drops the seed and frees its memory,
+    and the next release recomputes it.
     """
 
     name = "lu_reuse"
@@ -481,13 +485,15 @@ class ReusedLUSolver(LinearSolver):
 
     def __init__(self, max_krylov: int = 45, diag_pivot_thresh: float = 1e-3, single_min_eq: int | None = None,
                  stale_iterations: int = 20, factor_cost_iterations: int | None = None,
-                 backend: str = "auto", pardiso_min_eq: int | None = None, keep_seed: bool = True):
+                 backend: str = "auto", pardiso_min_eq: int | None = None, keep_seed: bool = True,
+                 keep_seed_max_mb: float = KEEP_SEED_MAX_MB):
         if backend not in ("auto", "superlu", "pardiso"):
             raise ValueError(f"ReusedLUSolver: backend must be 'auto', 'superlu' or 'pardiso', got {backend!r}")
         if backend == "pardiso" and not pardiso_available():
             raise LinearSolverError("ReusedLUSolver backend 'pardiso' needs pypardiso (pip install pypardiso)")
         self.backend = backend
         self.keep_seed = bool(keep_seed)
+        self.keep_seed_max_mb = float(keep_seed_max_mb)
         self.pardiso_min_eq = PARDISO_MIN_EQ if pardiso_min_eq is None else int(pardiso_min_eq)
         self._pardiso = backend == "pardiso" or (backend == "auto" and pardiso_available())
         self.max_krylov = int(max_krylov)
@@ -529,7 +535,7 @@ class ReusedLUSolver(LinearSolver):
     def _factor(self, K, near_null=None, dtype=None):
         old, self._lu = self._lu, None           # free the old factors first (peak memory) ...
         if self._seed is not None and self._seed.lu is old:
-            if self.keep_seed:                   # ... but a seed's, which stays for the next release
+            if self._keeps_seed():               # ... but a seed's, which stays for the next release
                 old = None
             else:                                # ... including a seed's (its owner refactors)
                 self._seed.lu = None
@@ -563,6 +569,15 @@ class ReusedLUSolver(LinearSolver):
         ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(matvec(K, x) - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
 
+    def _keeps_seed(self) -> bool:
+        """Whether refactoring keeps the current seed's factors: ``keep_seed``, and the factors take
+        at most ``keep_seed_max_mb`` (float entries, MB; the 4x bundle's would double a single
+        clamp's peak for a next release that may never come: 6.7 GB against 4.4 GB)."""
+        if not self.keep_seed or self._seed is None or self._seed.lu is None:
+            return False
+        lu = self._seed.lu
+        return lu.nnz * np.dtype(lu.dtype).itemsize <= self.keep_seed_max_mb * 1e6
+
     def _drifted(self) -> bool:
         """Should the next solve refactor? Yes when the last solve needed more than
         ``stale_iterations``, or (rent or buy) when the iterations beyond the baseline have
@@ -579,7 +594,7 @@ class ReusedLUSolver(LinearSolver):
             self._baseline_its = max(2, its)
         self._excess_its += max(0, its - self._baseline_its)
         # refactoring a seed it drops costs twice: the next release has to recompute the seed
-        dropped = self._seed is not None and self._lu is self._seed.lu and not self.keep_seed
+        dropped = self._seed is not None and self._lu is self._seed.lu and not self._keeps_seed()
         price = self.factor_cost_iterations * (2 if dropped else 1)
         return its > self.stale_iterations or self._excess_its > price
 

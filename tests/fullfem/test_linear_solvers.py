@@ -61,14 +61,16 @@ def test_reused_lu_refactors_once_drift_has_cost_a_factorisation(monkeypatch):
     assert run([3] + [13] * 8 + [3], seed=True, factor_cost_iterations=35, keep_seed=False) == [False] * 8 + [True]
 
 
-@pytest.mark.parametrize("keep", [True, False])
-def test_a_kept_seed_survives_refactorisation(keep):
+@pytest.mark.parametrize("keep, max_mb", [(True, 512.0), (False, 512.0), (True, 0.0)])
+def test_a_kept_seed_survives_refactorisation(keep, max_mb):
     """With ``keep_seed`` (default) a refactorisation leaves the seed's factors alone, so the next
-    release starts from them again; without it they are freed and the seed is marked dropped."""
+    release starts from them again; without it, or with factors above ``keep_seed_max_mb``, they
+    are freed and the seed is marked dropped."""
     from fullfem.solve.linear import ReusedLUSolver
     K, nn = block_tangent()
     b = np.random.default_rng(7).standard_normal(K.shape[0])
-    r = ReusedLUSolver(keep_seed=keep)
+    r = ReusedLUSolver(keep_seed=keep, keep_seed_max_mb=max_mb)
+    keep = keep and max_mb > 0
     seed = r.factor(K, nn)
     r.reset(seed)
     x0 = seed.lu.solve(b)

@@ -455,7 +455,7 @@ class ReusedLUSolver(LinearSolver):
     instead of 1.24-1.44 GB. The first refactorisation beside a kept seed runs its own PARDISO
     analysis (about 0.5-0.9 s on the source bundle). With ``keep_seed=False``, or factors larger
     than ``keep_seed_max_mb`` (default ``KEEP_SEED_MAX_MB``; the 4x bundle's load clamp peaked at
-    6.7 GB keeping them, 4.4 GB without), a refactorisation drops the seed and frees its memory,
+    6720 MiB keeping them, 4559 MiB without), a refactorisation drops the seed and frees its memory,
     and the next release recomputes it.
     """
 
@@ -571,8 +571,8 @@ class ReusedLUSolver(LinearSolver):
 
     def _keeps_seed(self) -> bool:
         """Whether refactoring keeps the current seed's factors: ``keep_seed``, and the factors take
-        at most ``keep_seed_max_mb`` (float entries, MB; the 4x bundle's would double a single
-        clamp's peak for a next release that may never come: 6.7 GB against 4.4 GB)."""
+        at most ``keep_seed_max_mb`` (float entries, MB; keeping the 4x bundle's raised a single
+        clamp's peak, for a next release that may never come, to 6720 from 4559 MiB)."""
         if not self.keep_seed or self._seed is None or self._seed.lu is None:
             return False
         lu = self._seed.lu
@@ -582,13 +582,14 @@ class ReusedLUSolver(LinearSolver):
         """Should the next solve refactor? Yes when the last solve needed more than
         ``stale_iterations``, or (rent or buy) when the iterations beyond the baseline have
         added up to ``factor_cost_iterations`` (twice that for a seed that refactoring would
-        drop, ``keep_seed=False``: the next release would have to recompute it): a tangent that has drifted from the factored one (e.g. slow
-        fibres whose SE went slack after a light-load release) then costs at most about twice
-        the best choice made in hindsight. The baseline is the solve with the fresh factors
-        (what a refactorisation would bring the count back to), at least 2; a seed's, factored
-        without a solve, is its first solve. (With the first solve after the fresh one as the
-        baseline, a p = 0.05 release, which refactors in its first, strongly nonlinear step,
-        kept that LU for the whole clamp at 6-15 iterations per solve: baseline 11.)"""
+        drop, see :meth:`_keeps_seed`: the next release would have to recompute it): a tangent
+        that has drifted from the factored one (e.g. slow fibres whose SE went slack after a
+        light-load release) then costs at most about twice the best choice made in hindsight.
+        The baseline is the solve with the fresh factors (what a refactorisation would bring the
+        count back to), at least 2; a seed's, factored without a solve, is its first solve.
+        (With the first solve after the fresh one as the baseline, a p = 0.05 release, which
+        refactors in its first, strongly nonlinear step, kept that LU for the whole clamp at
+        6-15 iterations per solve: baseline 11.)"""
         its = self.last_iterations
         if self._baseline_its is None:
             self._baseline_its = max(2, its)

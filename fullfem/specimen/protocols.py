@@ -277,7 +277,8 @@ class Specimen:
         """Factorisation of the isometric-state tangent under grip control ``mode`` ('u' or
         'F'), computed once per specimen and mode and handed to the linear solver at the start
         of every release (None if the solver keeps no factorisation). It saves one
-        factorisation per release (22 s on the 'source' bundle) and keeps every release
+        factorisation per release (on the 'source' bundle 22 s with SuperLU, 1.2-1.8 s with
+        PARDISO's float32 factors on 2 cores) and keeps every release
         independent of the ones before it. A release that has to refactor keeps the seed
         beside its own factors (``ReusedLUSolver.keep_seed``); with a solver that drops it,
         the next release recomputes it. One seed at a time: a new mode or dt replaces it."""

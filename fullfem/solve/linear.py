@@ -476,9 +476,7 @@ class ReusedLUSolver(LinearSolver):
     def factor(self, K, near_null=None) -> LUSeed:
         """Factor K now (it preconditions the next solves) and return the factors as a seed
         for :meth:`reset`; a seed given before is dropped (its ``lu`` becomes None)."""
-        if self._seed is not None:
-            self._seed.lu = None
-            self._seed = None
+        self._drop_seed()
         self._factor(K, near_null)
         self._seed = LUSeed(self._lu, self._n)
         return self._seed
@@ -538,8 +536,7 @@ class ReusedLUSolver(LinearSolver):
             if self._keeps_seed():               # ... but a seed's, which stays for the next release
                 old = None
             else:                                # ... including a seed's (its owner refactors)
-                self._seed.lu = None
-                self._seed = None
+                self._drop_seed()
         if dtype is None:
             single = K.shape[0] >= self.single_min_eq and K.shape[0] not in self._double_sizes
             dtype = np.float32 if single else np.float64
@@ -568,6 +565,12 @@ class ReusedLUSolver(LinearSolver):
         self.n_krylov_iterations += its
         ok = bool(np.all(np.isfinite(x)) and np.linalg.norm(matvec(K, x) - b) <= 1.01 * tol * np.linalg.norm(b))
         return x, ok
+
+    def _drop_seed(self) -> None:
+        """Forget the current seed and mark it dropped (``lu`` None: its owner recomputes it)."""
+        if self._seed is not None:
+            self._seed.lu = None
+            self._seed = None
 
     def _keeps_seed(self) -> bool:
         """Whether refactoring keeps the current seed's factors: ``keep_seed``, and the factors take

@@ -452,8 +452,13 @@ class ReusedLUSolver(LinearSolver):
     seed cut its force-velocity curve (benchmarks/bundle_bench.py, 10 loads, 2 cores, alternating
     runs) from 134.7-136.6 s to 124.5-124.7 s (14 instead of 18 factorisations, 902 instead of
     1,040 GMRES iterations, the same velocities to the 6 digits printed) at a peak of 1.68-1.69 GB
-    instead of 1.24-1.44 GB. The first refactorisation beside a kept seed runs its own PARDISO
-    analysis (about 0.5-0.9 s on the source bundle). With ``keep_seed=False``, or factors larger
+    instead of 1.24-1.44 GB. A refactorisation beside a kept seed factors on the seed's PARDISO
+    analysis (``PardisoLDL(share=...)``, two factorisations on one ordering and symbolic
+    factorisation): before, the first refactorisation of every release ran its own (0.4-0.8 s on
+    the source bundle; 7 of the curve's 10 releases refactor), and the curve then took 126.7 and
+    126.8 s against 115.5 and 102.3 s in alternating runs (more than the analyses saved: in
+    profiles the other parts varied by up to 40 % from run to run), at a peak of 1.69-1.70
+    against 1.53 GB. With ``keep_seed=False``, or factors larger
     than ``keep_seed_max_mb`` (default ``KEEP_SEED_MAX_MB``; the 4x bundle's load clamp peaked at
     6720 MiB keeping them, 4559 MiB without), a refactorisation drops the seed and frees its memory,
     and the next release recomputes it.
@@ -541,9 +546,11 @@ class ReusedLUSolver(LinearSolver):
             single = K.shape[0] >= self.single_min_eq and K.shape[0] not in self._double_sizes
             dtype = np.float32 if single else np.float64
         reuse, old = (old if isinstance(old, PardisoLDL) else None), None
+        # a kept seed's analysis serves the new factors too (one ordering and symbolic factorisation)
+        share = self._seed.lu if self._seed is not None and isinstance(self._seed.lu, PardisoLDL) else None
         if self.uses_pardiso(K.shape[0]):
             try:                                 # PARDISO takes over the old analysis, or frees it
-                self._lu = PardisoLDL(K, dtype, reuse=reuse)
+                self._lu = PardisoLDL(K, dtype, reuse=reuse, share=share)
             except PardisoError as e:            # e.g. a singular tangent: SuperLU decides
                 warnings.warn(f"lu_reuse: {e}; factoring with SuperLU instead", RuntimeWarning, stacklevel=2)
         if reuse is not None:

@@ -9,7 +9,10 @@ nor a reused analysis. Here (measured on the 'source' bundle tangent, 76k equati
 once per sparsity pattern and reused by later factorisations; numerical factorisation
 1.9 s in float64, 1.1 s in float32; one solve 0.051 s in float64, 0.032 s in float32
 (pypardiso's: 0.13 s, its refinement steps included). The solves are not refined:
-the caller's flexible GMRES refines (:class:`fullfem.solve.linear.ReusedLUSolver`).
+the caller's flexible GMRES refines (:class:`fullfem.solve.linear.ReusedLUSolver`). Two
+factorisations of one sparsity pattern (a kept seed and a release's own) share one analysis:
+PARDISO's ``maxfct`` = :data:`MAX_FACTORS` numbered factorisations on one handle
+(``PardisoLDL(share=...)``).
 
 Reproducibility: on more than one MKL thread PARDISO schedules its work dynamically, so
 factors and solves vary in the last bits from run to run (of the 'coarse' bundle tangent, 2 and
@@ -91,6 +94,74 @@ def _upper_triangle(K):
     return ia, ja, take
 
 
+# Numerical factorisations that can share one analysis (PARDISO's ``maxfct``; ``mnum`` picks one):
+# lu_reuse keeps a seed's factors beside its working ones, both of one sparsity pattern.
+MAX_FACTORS = 2
+
+
+class _Analysis:
+    """One PARDISO handle: the ordering and symbolic factorisation of a sparsity pattern (the
+    upper triangle ``ia``, ``ja`` of a CSR with index arrays ``source``, gathered from its data
+    by ``take``), shared by up to :data:`MAX_FACTORS` numerical factorisations, numbers
+    (``mnum``) 1, 2, ... in ``in_use``."""
+
+    def __init__(self, n, dtype, source, upper):
+        self.n, self.dtype, self.source, self.upper = n, dtype, source, upper
+        self.ia, self.ja = upper[0], upper[1]
+        self.iparm = _iparm(dtype == np.float32)
+        self.pt = np.zeros(64, np.int64)          # PARDISO's internal handle
+        self.in_use = set()
+
+    @property
+    def live(self) -> bool:
+        return self.pt is not None
+
+    def take(self, K, dtype):
+        """The positions of this pattern's upper triangle in ``K.data`` if K (canonical CSR) has
+        this pattern and dtype, else None; a gather when K comes in this analysis's own index arrays."""
+        if not self.live or self.dtype != dtype:
+            return None
+        if self.source[0] is K.indptr and self.source[1] is K.indices:
+            return self.upper[2]
+        ia, ja, take = _upper_triangle(K)
+        same = ia.size == self.ia.size and np.array_equal(ia, self.ia) and np.array_equal(ja, self.ja)
+        return take if same else None
+
+    def free_number(self):
+        """The lowest factorisation number not in use, or None."""
+        return next((m for m in range(1, MAX_FACTORS + 1) if m not in self.in_use), None)
+
+    def call(self, phase: int, mnum: int, a, b=None, x=None) -> None:
+        dummy = np.zeros(1, self.dtype)
+        b = dummy if b is None else b
+        x = dummy if x is None else x
+        err = ctypes.c_int32(0)
+        i32 = ctypes.c_int32
+        pardiso_function()(self.pt.ctypes.data, ctypes.byref(i32(MAX_FACTORS)), ctypes.byref(i32(mnum)),
+                            ctypes.byref(i32(MTYPE_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(i32(phase)),
+                            ctypes.byref(i32(self.n)), a.ctypes.data, self.ia.ctypes.data,
+                            self.ja.ctypes.data, None, ctypes.byref(i32(1)), self.iparm.ctypes.data,
+                            ctypes.byref(i32(0)), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
+        if err.value != 0:
+            raise PardisoError(f"PARDISO phase {phase} failed: error {err.value}"
+                               f" ({_ERRORS.get(err.value, 'unknown')})")
+
+    def release(self, mnum: int) -> None:
+        """Release factorisation ``mnum`` (phase 0), and everything (phase -1) with the last one."""
+        if not self.live:
+            return
+        self.in_use.discard(mnum)
+        dummy = np.zeros(1, self.dtype)
+        try:
+            if self.in_use:
+                self.call(0, mnum, dummy)
+            else:
+                self.call(-1, mnum, dummy)
+        finally:
+            if not self.in_use:
+                self.pt = None
+
+
 class PardisoLDL:
     """LDL^T factors of a symmetric sparse K by MKL PARDISO; ``solve(b)`` in float64.
 
@@ -100,9 +171,14 @@ class PardisoLDL:
     dtype : float64 or float32 factors (float32: half the memory, ~1.7x faster, accurate
         to ~1e-5 relative: a preconditioner)
     reuse : an earlier :class:`PardisoLDL` given up by the caller: its analysis (ordering
-        and symbolic factorisation) is taken over when K has its sparsity pattern and
-        dtype (its factors are overwritten), else its memory is released first. Either
-        way it can no longer solve.
+        and symbolic factorisation) and its place are taken over when K has its sparsity
+        pattern and dtype (its factors are overwritten), else its memory is released first.
+        Either way it can no longer solve.
+    share : an earlier :class:`PardisoLDL` that stays: when K has its pattern and dtype, K is
+        factored beside it on its analysis (up to :data:`MAX_FACTORS` factorisations share
+        one), else analysed afresh. ``reuse`` is taken first when it matches.
+
+    ``analysed`` tells whether this factorisation ran its own analysis.
 
     Raises
     ------
@@ -115,85 +191,72 @@ class PardisoLDL:
     >>> f = PardisoLDL(K)                                    # doctest: +SKIP
     >>> bool(np.allclose(K @ f.solve(np.ones(3)), 1.0))      # doctest: +SKIP
     True
+    >>> g = PardisoLDL(2.0 * K, share=f)                     # doctest: +SKIP
+    >>> g.analysed, bool(np.allclose(K @ f.solve(np.ones(3)), 1.0))    # doctest: +SKIP
+    (False, True)
     """
 
-    def __init__(self, K, dtype=np.float64, reuse: PardisoLDL | None = None):
+    def __init__(self, K, dtype=np.float64, reuse: PardisoLDL | None = None, share: PardisoLDL | None = None):
         K = sp.csr_matrix(K)
         self.n = int(K.shape[0])
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.dtype(np.float64), np.dtype(np.float32)):
             raise ValueError(f"PardisoLDL: dtype must be float64 or float32, got {self.dtype}")
-        self._pt = None
-        live = reuse is not None and reuse._pt is not None and reuse.dtype == self.dtype
-        if live and reuse._source[0] is K.indptr and reuse._source[1] is K.indices:
-            # the tangent of a fixed sparsity pattern comes in the same index arrays every time:
-            # its upper triangle is a gather (K.indices are not modified in place by callers)
-            self._source, (ia, ja, take) = reuse._source, reuse._upper
-            A_data, same = K.data[take], True
-        else:
-            if K.shape[0] != K.shape[1]:
-                raise ValueError(f"PardisoLDL: K must be square, got shape {K.shape}")
-            if not K.has_canonical_format:
-                K = K.copy()
-                K.sum_duplicates()                # sorts the indices too
-            self._source, (ia, ja, take) = (K.indptr, K.indices), _upper_triangle(K)
-            A_data = K.data[take]
-            same = live and ia.size == reuse._ia.size and np.array_equal(ia, reuse._ia) and np.array_equal(ja, reuse._ja)
-        self._upper = (ia, ja, take)
-        self._a = np.ascontiguousarray(A_data, dtype=self.dtype)
-        if same:
-            self._pt, self._iparm, self._ia, self._ja = reuse._pt, reuse._iparm, reuse._ia, reuse._ja
-            reuse._pt = None                      # its handle (and factors) are ours now
-            self.analysed = False
-        else:
-            if reuse is not None:
-                reuse.free()                      # before our factors exist (peak memory)
-            self._ia, self._ja = ia, ja
-            self._iparm = _iparm(self.dtype == np.float32)
-            self._pt = np.zeros(64, np.int64)     # PARDISO's internal handle
+        self._an, self._mnum = None, 0
+        if K.shape[0] != K.shape[1]:
+            raise ValueError(f"PardisoLDL: K must be square, got shape {K.shape}")
+        if not K.has_canonical_format:
+            K = K.copy()
+            K.sum_duplicates()                    # sorts the indices too
+        an = take = None
+        if reuse is not None and reuse._an is not None:
+            take = reuse._an.take(K, self.dtype)
+            if take is not None:                  # its handle, number and analysis are ours now
+                an, mnum, reuse._an = reuse._an, reuse._mnum, None
+        if an is None and share is not None and share._an is not None and share._an.free_number() is not None:
+            take = share._an.take(K, self.dtype)
+            if take is not None:
+                an, mnum = share._an, share._an.free_number()
+        if reuse is not None:
+            reuse.free()                          # (a no-op when taken over) before our factors exist
+        self.analysed = an is None
+        if an is None:
+            upper = _upper_triangle(K)
+            an, mnum, take = _Analysis(self.n, self.dtype, (K.indptr, K.indices), upper), 1, upper[2]
+        self._a = np.ascontiguousarray(K.data[take], dtype=self.dtype)
+        self._an, self._mnum = an, mnum
+        an.in_use.add(mnum)
+        if self.analysed:
             self._call(11)
-            self.analysed = True
         self._call(22)
-        self.nnz = int(self._iparm[17])          # nonzeros of the factor
-        self.perturbed_pivots = int(self._iparm[13])
+        self.nnz = int(an.iparm[17])             # nonzeros of the factor
+        self.perturbed_pivots = int(an.iparm[13])
         self.refinement_steps = 0                # of the last solve (PARDISO refines only after perturbed pivots)
 
     def _call(self, phase: int, b=None, x=None) -> None:
-        dummy = np.zeros(1, self.dtype)
-        b = dummy if b is None else b
-        x = dummy if x is None else x
-        err = ctypes.c_int32(0)
-        i32 = ctypes.c_int32
-        pardiso_function()(self._pt.ctypes.data, ctypes.byref(i32(1)), ctypes.byref(i32(1)),
-                            ctypes.byref(i32(MTYPE_REAL_SYMMETRIC_INDEFINITE)), ctypes.byref(i32(phase)),
-                            ctypes.byref(i32(self.n)), self._a.ctypes.data, self._ia.ctypes.data,
-                            self._ja.ctypes.data, None, ctypes.byref(i32(1)), self._iparm.ctypes.data,
-                            ctypes.byref(i32(0)), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
-        if err.value != 0:
-            if phase != -1:
-                self.free()
-            raise PardisoError(f"PARDISO phase {phase} failed: error {err.value}"
-                               f" ({_ERRORS.get(err.value, 'unknown')})")
+        try:
+            self._an.call(phase, self._mnum, self._a, b, x)
+        except PardisoError:
+            self.free()
+            raise
 
     def solve(self, b):
         """x with K x = b (float64; computed in the factors' precision, not refined)."""
-        if self._pt is None:
+        if self._an is None or not self._an.live:
             raise PardisoError("PardisoLDL.solve: the factors were freed or handed to a later factorisation")
         bb = np.ascontiguousarray(b, dtype=self.dtype)
         if bb.shape != (self.n,):
             raise ValueError(f"PardisoLDL.solve: b must have shape ({self.n},), got {np.shape(b)}")
         x = np.empty_like(bb)
         self._call(33, bb, x)
-        self.refinement_steps = int(self._iparm[6])
+        self.refinement_steps = int(self._an.iparm[6])
         return x.astype(np.float64, copy=False)
 
     def free(self) -> None:
-        """Release PARDISO's memory (factors and analysis)."""
-        if self._pt is not None:
-            try:
-                self._call(-1)                    # (a failing phase -1 does not recurse here)
-            finally:
-                self._pt = None
+        """Release PARDISO's memory of these factors (and the analysis with its last factors)."""
+        an, self._an = self._an, None
+        if an is not None:
+            an.release(self._mnum)
 
     def __del__(self):
         try:

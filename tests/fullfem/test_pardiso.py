@@ -78,6 +78,49 @@ def test_pardiso_ldl_precisions_reused_analysis_and_errors():
     assert r32._lu.dtype == np.float32 and r32.n_factor == 1 and r32.last_iterations >= 2
 
 
+def test_pardiso_factors_share_an_analysis():
+    """Up to MAX_FACTORS factorisations of one sparsity pattern share one PARDISO analysis
+    (``share``): each solves with its own factors, freeing one leaves the other intact, a third
+    or another dtype is analysed afresh; lu_reuse factors beside a kept seed on the seed's
+    analysis, release after release, and the seed keeps solving with its own factors."""
+    from fullfem.solve.pardiso import MAX_FACTORS, PardisoLDL
+    from fullfem.solve.linear import ReusedLUSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    K, nn = block_tangent()
+    b = np.random.default_rng(11).standard_normal(K.shape[0])
+    rel = lambda A, x: np.linalg.norm(A @ x - b) / np.linalg.norm(b)   # noqa: E731
+    K2 = K.copy()
+    K2.data *= 1.01
+    K2.setdiag(1.001 * K2.diagonal())
+    f = PardisoLDL(K)
+    g = PardisoLDL(K2, share=f)
+    assert MAX_FACTORS == 2 and f.analysed and not g.analysed and g._an is f._an and g._mnum != f._mnum
+    assert rel(K, f.solve(b)) < 1e-10 and rel(K2, g.solve(b)) < 1e-10
+    assert PardisoLDL(K, share=f).analysed                       # no third place: its own analysis
+    assert PardisoLDL(K, np.float32, share=f).analysed           # another dtype: its own analysis
+    g.free()
+    assert rel(K, f.solve(b)) < 1e-10                             # f's factors survive g's release
+    h = PardisoLDL(K2, share=f)                                   # g's place is free again
+    assert not h.analysed and rel(K2, h.solve(b)) < 1e-10
+    an = h._an
+    f.free()
+    assert rel(K2, h.solve(b)) < 1e-10 and an.live and an.in_use == {h._mnum}   # h's survive too
+    h.free()
+    assert not an.live and not an.in_use                          # the last one releases the analysis
+    # lu_reuse: a refactorisation beside the kept seed runs no analysis of its own
+    r = ReusedLUSolver(backend="pardiso")
+    seed = r.factor(K, nn)
+    x0 = seed.lu.solve(b)
+    for Kt in (K2, K2 * 1.01):
+        r.reset(seed)
+        r._stale = True                                           # the next solve refactors
+        x = r.solve(Kt, b, 1e-10, nn)
+        assert r._lu is not seed.lu and not r._lu.analysed and r._lu._an is seed.lu._an
+        assert rel(Kt, x) <= 1.01e-10 and np.array_equal(seed.lu.solve(b), x0)
+    assert r.n_factor == 3
+
+
 def sp_diag(K, scale):
     import scipy.sparse as sp
     return sp.diags(scale * K.diagonal())
@@ -95,7 +138,7 @@ def test_pardiso_failure_falls_back_to_superlu(monkeypatch):
     b = np.random.default_rng(8).standard_normal(K.shape[0])
 
     class Broken(PardisoLDL):
-        def __init__(self, K_, dtype=None, reuse=None):
+        def __init__(self, K_, dtype=None, reuse=None, share=None):
             raise PardisoError("PARDISO phase 22 failed: error -4 (zero pivot)")
     monkeypatch.setattr(solver, "PardisoLDL", Broken)
     r = ReusedLUSolver(backend="pardiso")

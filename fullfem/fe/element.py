@@ -18,6 +18,8 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -42,7 +44,10 @@ N_GP_OUT = 3
 # tensor operation has an innermost loop over the lanes, which LLVM turns into vector
 # instructions. W is read from the arrays at run time on purpose: with a compile-time trip count
 # LLVM unrolls the lane loops fully and then leaves them scalar. The matrix-law and CE point
-# functions are called lane by lane.
+# functions are called lane by lane; a lane group of the shipped model only (SPEC matrix, mean
+# dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
+# vectors (:func:`_spec_full_point_lanes`, the same operations): source bundle, two threads, a
+# residual 18.9-19.3 against 26.5-27.8 ms, a tangent 64-67 against 74-76 ms (kernel alone).
 LANES = 128
 # A lane group of 128 elements (at most: :func:`lane_width`) spreads the fixed cost of the
 # hundreds of short lane loops of every Gauss point over more elements: source bundle tangent
@@ -131,6 +136,60 @@ def lane_scratch(W=LANES, want_K=True):
 
 
 @njit(cache=True)
+def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt, lm_new,
+                           st, g, H, pf, lf):
+    """The point functions of Gauss point ``q`` for lanes that all have the SPEC matrix (section 3),
+    mean dilatation and the full fibre stretch (the shipped model): g (4, W), H (4, 4, W) over
+    (I1, I2, J, I4), fibre stress pf and stretch lf, the CE update. The same operations as the
+    general path of :func:`element_lanes` (:func:`fullfem.fe.material.gauss_energy_derivs`,
+    :func:`fullfem.fe.material.fibre_stretch_full`), so the same results bit for bit, without its
+    per-lane law dispatch and scratch vectors; ``a1``, ``a2``: the lanes' alpha_m1 (kPa), alpha_m2."""
+    for w in range(W):                 # the matrix law, with U'(theta) of the element
+        J = detF[w]
+        j23 = J ** (-2.0 / 3.0)
+        sI = j23 * I1[w]
+        s2 = -2.0 / 3.0 * j23 / J * I1[w]
+        h02 = -2.0 / 3.0 * j23 / J
+        h22 = 10.0 / 9.0 * j23 / (J * J) * I1[w]
+        e = a1[w] * math.exp(a2[w] * (sI - 3.0))
+        f1 = e * a2[w]
+        f2 = e * a2[w] * a2[w]
+        g[0, w] = f1 * j23
+        g[1, w] = 0.0
+        g[2, w] = f1 * s2 + dU[w]
+        H[0, 0, w] = f2 * j23 * j23
+        H[0, 2, w] = f2 * j23 * s2 + f1 * h02
+        H[2, 0, w] = f2 * s2 * j23 + f1 * h02
+        H[2, 2, w] = f2 * s2 * s2 + f1 * h22
+        H[0, 1, w] = H[1, 0, w] = H[1, 1, w] = H[1, 2, w] = H[2, 1, w] = 0.0
+        H[0, 3, w] = H[1, 3, w] = H[2, 3, w] = H[3, 0, w] = H[3, 1, w] = H[3, 2, w] = 0.0
+    for w in range(W):                 # the fibre: lambda_f = sqrt(I4), its CE update
+        e = es[min(w, nl - 1)]
+        f = fib_of[e]
+        p = 0.0
+        l_ = 1.0
+        g3 = 0.0
+        h33 = 0.0
+        if f >= 0:
+            l_ = math.sqrt(I4[w])
+            sg3 = 0.5 / l_
+            sh33 = -0.25 / (l_ * I4[w])
+            lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fib_par[f], lm_new[e, q])
+            if it < 0 and st[w] == 0:
+                st[w] = 2
+            if w < nl and st[w] != 1:
+                lm_new[e, q] = lmn
+            g3 = p * sg3
+            h33 = dpf * sg3 * sg3 + p * sh33
+        elif w < nl and st[w] != 1:
+            lm_new[e, q] = lm_old[e, q]
+        g[3, w] = g3
+        H[3, 3, w] = h33
+        pf[w] = p
+        lf[w] = l_
+
+
+@njit(cache=True)
 def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act,
                   lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out, theta_out,
                   work, slot, data):
@@ -146,8 +205,14 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
      g1, H1, sg, sh) = work
     V, v, detF, theta, dU, d2U, I1, I2, I4, pf, lf, ij = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
                                                           s[8], s[9], s[10], s[11])
+    a1, a2 = s[12], s[13]             # SPEC matrix parameters of the lanes (the shipped-model path)
+    shipped = vol_mode == 0 and fib_mode == 2
     for w in range(W):                # gather; padding lanes repeat the last element, never written
         e = es[min(w, nl - 1)]
+        mi = mat_of[e]
+        shipped = shipped and mat_law[mi] == 0
+        a1[w] = mat_par[mi, 0]
+        a2[w] = mat_par[mi, 1]
         for a in range(8):
             nd = conn[e, a]
             for i in range(3):
@@ -244,8 +309,11 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                 I4[w] += fn[i, w] * fn[i, w]
         for w in range(W):
             I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
-        # point functions, lane by lane
-        for w in range(W):
+        # point functions: the shipped model's lane by lane without dispatch, any other per lane
+        if shipped:
+            _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
+                                   lm_new, st, g, H, pf, lf)
+        for w in range(0 if shipped else W):
             e = es[min(w, nl - 1)]
             mi = mat_of[e]
             law = mat_law[mi]

@@ -70,3 +70,29 @@ def test_lanes_equal_element_one(fib_mode, vol_mode, want_K):
             np.testing.assert_allclose(Ke[e - e0], Ke1, rtol=0, atol=1e-12 * (np.abs(Ke1).max() + 1e-300),
                                        err_msg=f"Ke of element {e}")
     assert (fe[:e0] == 7.0).all()                # outside the range: untouched
+
+
+@pytest.mark.parametrize("want_K", [True, False])
+def test_shipped_model_path_equals_the_general_path_bit_for_bit(want_K):
+    """A lane group whose elements all have the SPEC matrix, with mean dilatation and the full
+    fibre stretch (the shipped model), evaluates its point functions without the per-lane law
+    dispatch (``_spec_full_point_lanes``); one element of another law sends the group down the
+    general path. The SPEC elements' results are the same bit for bit either way (inverted
+    element, fibre and fibre-free elements, varied CE states included)."""
+    b = mixed_block(1)
+    ne = b["conn"].shape[0]
+    law = np.array([m.law for m in MATS])
+    par = np.stack([m.params for m in MATS])
+    out = []
+    for first_law in (0, 2):                     # all SPEC; element 0 neo-Hookean
+        mat_of = np.zeros(ne, np.int64)
+        mat_of[0] = first_law
+        fe, Ke = np.zeros((ne, 24)), np.zeros((ne, 24, 24))
+        lm_new, gp = b["lm"].copy(), np.zeros((ne, 8, 3))
+        st, th = np.full(ne, -1, np.int64), np.zeros(ne)
+        element_loop(b["X"], b["conn"], b["u"], DN_GAUSS, 0, ne, mat_of, law, par, b["fib_of"], FP, b["n0"],
+                     b["act"], b["lm"], 1e-3, want_K, fe, Ke, lm_new, gp, st, th, 2, 0, 0, ne)   # one group
+        out.append((fe, Ke, lm_new, gp, st, th))
+    assert out[0][4][9] == 1 and (out[0][4] == 0).sum() > ne // 2 and (b["fib_of"] < 0).any()
+    for name, fast, general in zip(("fe", "Ke", "lm_new", "gp_out", "status", "theta"), *out):
+        assert np.array_equal(fast[1:], general[1:]), name

@@ -369,15 +369,18 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                     D[2, i, J, w] = detF[w] * Fi[J, i, w]
                     D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
         wqq = wq[q]
+        P = ijac                       # the first Piola stress P = sum_a g_a dI_a/dF (ijac is free in pass 2)
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w] + g[2, w] * D[2, i, J, w]
+                                  + g[3, w] * D[3, i, J, w])
         for a in range(8):
             for i in range(3):
                 r = 3 * a + i
                 for w in range(W):
                     d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
-                    Pi0 = g[0, w] * D[0, i, 0, w] + g[1, w] * D[1, i, 0, w] + g[2, w] * D[2, i, 0, w] + g[3, w] * D[3, i, 0, w]
-                    Pi1 = g[0, w] * D[0, i, 1, w] + g[1, w] * D[1, i, 1, w] + g[2, w] * D[2, i, 1, w] + g[3, w] * D[3, i, 1, w]
-                    Pi2 = g[0, w] * D[0, i, 2, w] + g[1, w] * D[1, i, 2, w] + g[2, w] * D[2, i, 2, w] + g[3, w] * D[3, i, 2, w]
-                    fe[r, w] += wqq[w] * (Pi0 * d0 + Pi1 * d1 + Pi2 * d2)
+                    fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
                     G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
         if not want_K:
             continue

@@ -18,8 +18,8 @@ Usage::
     python benchmarks/bundle_bench.py --solvers '' --threads 1 --dt-max 1e-3 --loads 0.05,0.1,0.3,0.6 [--no-reuse-tangent]
 
 Targets (2 cores): issue 4, one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min, peak
-memory <= 2 GB (met: 5.6-25 s, 133 s, 1.24 GB with PARDISO); issue 13, the curve <= 2 min (met
-since the seed's PARDISO analysis is shared: 102.3-115.5 s, 1.53 GB, 2 cores). Output: ``benchmarks/out/bundle_bench.json``.
+memory <= 2 GB (met: 5.6-25 s, 133 s, 1.24 GB with PARDISO); issue 13, the curve <= 2 min (since
+the seed's PARDISO analysis is shared: 102.3-126.2 s in six runs, median 118.4 s, 1.53 GB, 2 cores). Output: ``benchmarks/out/bundle_bench.json``.
 """
 from __future__ import annotations
 

@@ -6,7 +6,8 @@ isovelocity 0.05 s, slack test 11 %) it prints and writes (JSON, default
 benchmarks/out/fibre_protocols.json) the median wall time over the repeats (warm:
 after one untimed run), steps, Newton iterations per step, and assembly and linear
 solve time per Newton iteration. Targets: a load clamp <= 2 s warm (issue 3), <= 0.3 s (issue 13;
-0.30-0.35 s at 7b0e503, 2 cores).
+0.30-0.35 s at 7b0e503; with the element kernel's shipped-model path 0.27-0.335 s in six runs,
+median 0.287 s, 2 cores).
 """
 from __future__ import annotations
 

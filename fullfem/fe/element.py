@@ -18,14 +18,13 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
 from surrogate.hill import ce_update
 
-from fullfem.fe.material import fibre_stretch, fibre_stretch_full, gauss_energy_derivs, vol_energy_derivs
+from fullfem.fe.material import (fibre_stretch, fibre_stretch_full, full_stretch_parts, gauss_energy_derivs,
+                                 spec_law_derivs, vol_energy_derivs)
 
 # volumetric treatment of the element (``vol_mode`` of the kernels)
 VOLUMETRIC = {"mean_dilatation": 0, "full_integration": 1}
@@ -140,27 +139,20 @@ def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_p
                            st, g, H, pf, lf):
     """The point functions of Gauss point ``q`` for lanes that all have the SPEC matrix (section 3),
     mean dilatation and the full fibre stretch (the shipped model): g (4, W), H (4, 4, W) over
-    (I1, I2, J, I4), fibre stress pf and stretch lf, the CE update. The same operations as the
-    general path of :func:`element_lanes` (:func:`fullfem.fe.material.gauss_energy_derivs`,
-    :func:`fullfem.fe.material.fibre_stretch_full`), so the same results bit for bit, without its
-    per-lane law dispatch and scratch vectors; ``a1``, ``a2``: the lanes' alpha_m1 (kPa), alpha_m2."""
+    (I1, I2, J, I4), fibre stress pf and stretch lf, the CE update. The same functions as the
+    general path of :func:`element_lanes` (:func:`fullfem.fe.material.spec_law_derivs`,
+    :func:`fullfem.fe.material.full_stretch_parts`, :func:`surrogate.hill.ce_update`), so the same
+    results bit for bit, without its per-lane law dispatch and scratch vectors; ``a1``, ``a2``: the
+    lanes' alpha_m1 (kPa), alpha_m2."""
     for w in range(W):                 # the matrix law, with U'(theta) of the element
-        J = detF[w]
-        j23 = J ** (-2.0 / 3.0)
-        sI = j23 * I1[w]
-        s2 = -2.0 / 3.0 * j23 / J * I1[w]
-        h02 = -2.0 / 3.0 * j23 / J
-        h22 = 10.0 / 9.0 * j23 / (J * J) * I1[w]
-        e = a1[w] * math.exp(a2[w] * (sI - 3.0))
-        f1 = e * a2[w]
-        f2 = e * a2[w] * a2[w]
-        g[0, w] = f1 * j23
+        _, g0, g2, h00, h02, h20, h22 = spec_law_derivs(I1[w], detF[w], a1[w], a2[w])
+        g[0, w] = g0
         g[1, w] = 0.0
-        g[2, w] = f1 * s2 + dU[w]
-        H[0, 0, w] = f2 * j23 * j23
-        H[0, 2, w] = f2 * j23 * s2 + f1 * h02
-        H[2, 0, w] = f2 * s2 * j23 + f1 * h02
-        H[2, 2, w] = f2 * s2 * s2 + f1 * h22
+        g[2, w] = g2 + dU[w]
+        H[0, 0, w] = h00
+        H[0, 2, w] = h02
+        H[2, 0, w] = h20
+        H[2, 2, w] = h22
         H[0, 1, w] = H[1, 0, w] = H[1, 1, w] = H[1, 2, w] = H[2, 1, w] = 0.0
         H[0, 3, w] = H[1, 3, w] = H[2, 3, w] = H[3, 0, w] = H[3, 1, w] = H[3, 2, w] = 0.0
     for w in range(W):                 # the fibre: lambda_f = sqrt(I4), its CE update
@@ -171,9 +163,7 @@ def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_p
         g3 = 0.0
         h33 = 0.0
         if f >= 0:
-            l_ = math.sqrt(I4[w])
-            sg3 = 0.5 / l_
-            sh33 = -0.25 / (l_ * I4[w])
+            l_, sg3, sh33 = full_stretch_parts(I4[w])
             lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fib_par[f], lm_new[e, q])
             if it < 0 and st[w] == 0:
                 st[w] = 2

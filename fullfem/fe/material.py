@@ -153,6 +153,21 @@ def _iso_I1_parts(I1, J):
 
 
 @njit(cache=True)
+def spec_law_derivs(I1, J, a1, a2):
+    """The SPEC Gauss-point energy W_g = a1 exp[a2 (I1~ - 3)] (kPa; a1 = alpha_m1 kPa, a2 = alpha_m2)
+    and its nonzero derivatives over (I1, I2, J, I4): ``(W_g, g0, g2, H00, H02, H20, H22)`` (H02
+    and H20 are the same product in another order, as the tangent has always formed them). The one
+    place the law is written: :func:`gauss_energy_derivs` and the shipped-model lanes of
+    :func:`fullfem.fe.element.element_lanes` call it."""
+    s, j23, s2, h02, h22 = _iso_I1_parts(I1, J)
+    e = a1 * math.exp(a2 * (s - 3.0))
+    f1 = e * a2
+    f2 = e * a2 * a2
+    return (e, f1 * j23, f1 * s2, f2 * j23 * j23, f2 * j23 * s2 + f1 * h02, f2 * s2 * j23 + f1 * h02,
+            f2 * s2 * s2 + f1 * h22)
+
+
+@njit(cache=True)
 def _iso_I1(I1, J, sg, sh):
     """I1~ = J^(-2/3) I1 with its gradient and Hessian over (I1, I2, J, I4)."""
     s, s0, s2, h02, h22 = _iso_I1_parts(I1, J)
@@ -193,13 +208,21 @@ def fibre_stretch(J, I4, sg, sh):
 
 
 @njit(cache=True)
+def full_stretch_parts(I4):
+    """lambda_f = sqrt(I4) = |F n0| (not isochoric) and its nonzero derivatives
+    ``(lambda_f, d lambda_f / d I4, d2 lambda_f / d I4^2)``."""
+    lf = math.sqrt(I4)
+    return lf, 0.5 / lf, -0.25 / (lf * I4)
+
+
+@njit(cache=True)
 def fibre_stretch_full(I4, sg, sh):
     """lambda_f = sqrt(I4) = |F n0| (not isochoric) with its gradient and Hessian."""
-    lf = math.sqrt(I4)
+    lf, d, d2 = full_stretch_parts(I4)
     sg[:] = 0.0
     sh[:, :] = 0.0
-    sg[3] = 0.5 / lf
-    sh[3, 3] = -0.25 / (lf * I4)
+    sg[3] = d
+    sh[3, 3] = d2
     return lf
 
 
@@ -217,16 +240,13 @@ def gauss_energy_derivs(law, mp, I1, I2, J, g, H, sg, sh):
         # W_g = f(I1~): _iso_I1 and _add_composed written out for the entries they make nonzero
         # (the same operations; the others only added exact zeros): the law through them was
         # about a quarter of a source-bundle residual (17 of 59 ms, one thread)
-        s, j23, s2, h02, h22 = _iso_I1_parts(I1, J)
-        e = mp[0] * math.exp(mp[1] * (s - 3.0))
-        f1 = e * mp[1]
-        f2 = e * mp[1] * mp[1]
-        g[0] += f1 * j23
-        g[2] += f1 * s2
-        H[0, 0] += f2 * j23 * j23
-        H[0, 2] += f2 * j23 * s2 + f1 * h02
-        H[2, 0] += f2 * s2 * j23 + f1 * h02
-        H[2, 2] += f2 * s2 * s2 + f1 * h22
+        e, g0, g2, h00, h02, h20, h22 = spec_law_derivs(I1, J, mp[0], mp[1])
+        g[0] += g0
+        g[2] += g2
+        H[0, 0] += h00
+        H[0, 2] += h02
+        H[2, 0] += h20
+        H[2, 2] += h22
         return e
     elif law == 1:                                 # Mooney-Rivlin (uncoupled)
         s = _iso_I1(I1, J, sg, sh)

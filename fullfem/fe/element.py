@@ -46,7 +46,10 @@ N_GP_OUT = 3
 # functions are called lane by lane; a lane group of the shipped model only (SPEC matrix, mean
 # dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
 # vectors (:func:`_spec_full_point_lanes`, the same operations): source bundle, two threads, a
-# residual 18.9-19.3 against 26.5-27.8 ms, a tangent 64-67 against 74-76 ms (kernel alone).
+# residual 18.9-19.3 against 26.5-27.8 ms, a tangent 64-67 against 74-76 ms (kernel alone). Such a
+# group also leaves out of dI/dF, P, E and A the terms that are exact zeros there (g[1], row and
+# column 1 of H, H[3, :3]: no C, I2 or D[1]), the sums in their order, so again bit for bit:
+# residual 16.4-17.0 against 18.4-19.0 ms, tangent 58.6-61.0 against 65.4-68.0 ms.
 LANES = 128
 # A lane group of 128 elements (at most: :func:`lane_width`) spreads the fixed cost of the
 # hundreds of short lane loops of every Gauss point over more elements: source bundle tangent
@@ -284,15 +287,21 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
             I1[w] = 0.0
             I4[w] = 0.0
             I2[w] = 0.0
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
-                    C[i, J, w] = Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w] + Fq[2, i, w] * Fq[2, J, w]
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    I2[w] += C[i, J, w] * C[i, J, w]
+        if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
+        else:
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                        C[i, J, w] = Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w] + Fq[2, i, w] * Fq[2, J, w]
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        I2[w] += C[i, J, w] * C[i, J, w]
         for i in range(3):
             for w in range(W):
                 fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
@@ -350,21 +359,28 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                 gp_out[e, q, 1] = lf[w]
                 gp_out[e, q, 2] = pf[w]
         # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
-                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                    D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
-                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+        # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
+        # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
+        # so the results are the general path's bit for bit)
         wqq = wq[q]
         P = ijac                       # the first Piola stress P = sum_a g_a dI_a/dF (ijac is free in pass 2)
         for i in range(3):
             for J in range(3):
-                for w in range(W):
-                    P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w] + g[2, w] * D[2, i, J, w]
-                                  + g[3, w] * D[3, i, J, w])
+                if shipped:
+                    for w in range(W):
+                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                        P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
+                else:
+                    for w in range(W):
+                        fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
+                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                        D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
+                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                        P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w] + g[2, w] * D[2, i, J, w]
+                                      + g[3, w] * D[3, i, J, w])
         for a in range(8):
             for i in range(3):
                 r = 3 * a + i
@@ -375,12 +391,20 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
         if not want_K:
             continue
         # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
-        for b in range(4):
+        if shipped:
             for i in range(3):
                 for J in range(3):
                     for w in range(W):
-                        E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
-                                         + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
+                        E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
+                        E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
+                        E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
+        else:
+            for b in range(4):
+                for i in range(3):
+                    for J in range(3):
+                        for w in range(W):
+                            E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
+                                             + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
         for w in range(W):
             ij[w] = 1.0 / detF[w]
         # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
@@ -389,6 +413,22 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
             i, J = iJ // 3, iJ % 3
             for kL in range(iJ, 9):
                 k, L = kL // 3, kL % 3
+                if shipped:
+                    for w in range(W):
+                        A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
+                                            + E[3, i, J, w] * D[3, k, L, w]
+                                            + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                                 - D[2, i, L, w] * D[2, k, J, w]))
+                    if i == k:
+                        for w in range(W):
+                            A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                        if J == L:
+                            for w in range(W):
+                                A[i, J, k, L, w] += 2.0 * g[0, w]
+                    if kL != iJ:
+                        for w in range(W):
+                            A[k, L, i, J, w] = A[i, J, k, L, w]
+                    continue
                 for w in range(W):
                     A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
                                         + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fullfem.fe.assembly import SparsityPattern, residual_chunks, scatter_chunks, scatter_vector
+from fullfem.fe.assembly import SparsityPattern, residual_chunks, scatter_chunks, scatter_vector, zero_fill
 from fullfem.fe.dofs import DofMap, RigidSection
 from fullfem.fe.element import DEFAULT_VOLUMETRIC, LANES, N_GP_OUT, VOLUMETRIC, element_scatter_loop
 from fullfem.fe.material import DEFAULT_FIBRE_STRETCH, FIBRE_STRETCH, Material, neo_hookean, spec_matrix  # noqa: F401
@@ -292,7 +292,7 @@ class Problem:
         9) instead of 90-92 ms (``benchmarks/fe_assembly.py`` times whole assemblies)."""
         for buf in self._tangent_pool:
             if buf.size == n and sys.getrefcount(buf) <= 3:    # the list, ``buf``, the argument
-                buf.fill(0.0)
+                zero_fill(buf)
                 return buf
         buf = np.zeros(n)
         keep = [b for b in self._tangent_pool if b.size == n]

@@ -22,7 +22,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 
 @njit(cache=True)
@@ -230,11 +230,15 @@ class SparsityPattern:
         return sub.indptr, sub.indices, (sub.data - 1).astype(np.int64)
 
 
+ZERO_FILL_PARTS = 64        # parts of :func:`zero_fill` (threads take them in turn)
+
+
 @njit(parallel=True, cache=True)
 def zero_fill(buf):
-    """``buf[:] = 0``, one contiguous part per thread: the tangent buffer is refilled before
-    every assembly (the source bundle's 47 MB), and one thread's memset does not saturate the
-    memory bus (20 x 20 x 52 block, 5.1M entries, 2 threads: 1.9-2.2 ms against numpy's 4.6-4.7 ms).
+    """``buf[:] = 0`` in parallel, in :data:`ZERO_FILL_PARTS` contiguous parts: the tangent buffer
+    is refilled before every assembly (the source bundle's 47 MB), and one thread's memset does
+    not saturate the memory bus (20 x 20 x 52 block, 5.1M entries, 2 threads: 1.9-2.2 ms against
+    numpy's 4.6-4.7 ms).
 
     Examples
     --------
@@ -242,6 +246,5 @@ def zero_fill(buf):
     [0.0, 0.0, 0.0, 0.0, 0.0]
     """
     n = buf.size
-    nt = get_num_threads()
-    for t in prange(nt):
-        buf[n * t // nt:n * (t + 1) // nt] = 0.0
+    for t in prange(ZERO_FILL_PARTS):
+        buf[n * t // ZERO_FILL_PARTS:n * (t + 1) // ZERO_FILL_PARTS] = 0.0

@@ -19,7 +19,8 @@ Usage::
 
 Targets (2 cores): issue 4, one load clamp <= 60 s, the curve (>= 10 loads) <= 5 min, peak
 memory <= 2 GB (met: 5.6-25 s, 133 s, 1.24 GB with PARDISO); issue 13, the curve <= 2 min (since
-the seed's PARDISO analysis is shared: 102.3-126.2 s in six runs, median 118.4 s, 1.53 GB, 2 cores).
+the seed's PARDISO analysis is shared: 102.3-126.2 s in six runs, median 118.4 s, 1.53 GB, 2 cores;
+a session later 101.7-107.0 s in four runs, a54a974 and 852da25, 1.53-1.58 GB).
 Output: ``benchmarks/out/bundle_bench.json``.
 """
 from __future__ import annotations

@@ -7,7 +7,7 @@ benchmarks/out/fibre_protocols.json) the median wall time over the repeats (warm
 after one untimed run), steps, Newton iterations per step, and assembly and linear
 solve time per Newton iteration. Targets: a load clamp <= 2 s warm (issue 3), <= 0.3 s (issue 13;
 0.30-0.35 s at 7b0e503; with the element kernel's shipped-model path 0.27-0.335 s in six runs,
-median 0.287 s, 2 cores).
+median 0.287 s, 2 cores; with its exact zeros left out, a54a974, 0.26-0.28 s in three runs).
 """
 from __future__ import annotations
 

@@ -67,7 +67,7 @@ def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
                          "first run, which compiles it (default); "
                          "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 100 ms "
                          "clamps, 5 slack steps), "
-                         "about 9 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
+                         "7.5-9 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
                          "paper_window: paper plus the window study's 0.3 s source-resolution bundle "
                          "clamps, roughly 30 min more (bundle_window_study.csv; quick runs it on its "
                          "coarse bundle)")

@@ -588,8 +588,9 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     tangent (``slot``, ``data`` unused) any contiguous chunks in one colour will do
     (:func:`fullfem.fe.assembly.residual_chunks`): :class:`fullfem.fe.problem.Problem` calls this one
     parallel loop for both, so a cold start compiles one instead of also :func:`element_loop`
-    (this one 59 s cold, coarse bundle, one thread: 18.5 s for :func:`element_lanes` in its own
-    library, the rest LLVM optimising the linked-in element_lanes again in this loop's module).
+    (this one 59 s cold, coarse bundle, one thread, with 18.5 s for :func:`element_lanes`; of
+    it, in LLVM (``NUMBA_LLVM_PASS_TIMINGS=1``), 6.9 s optimising and 4.4 s emitting element_lanes'
+    own module, and 8.6 s and 4.7 s this loop's, into which element_lanes is linked again).
 
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
     ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,

@@ -141,8 +141,10 @@ def lane_scratch(W=LANES, want_K=True):
 def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt, lm_new,
                            st, g, H, pf, lf):
     """The point functions of Gauss point ``q`` for lanes that all have the SPEC matrix (section 3),
-    mean dilatation and the full fibre stretch (the shipped model): g (4, W), H (4, 4, W) over
-    (I1, I2, J, I4), fibre stress pf and stretch lf, the CE update. The same functions as the
+    mean dilatation and the full fibre stretch (the shipped model): of g (4, W) and H (4, 4, W) over
+    (I1, I2, J, I4) the entries that are not zero for that law (g[0], g[2], g[3], H[0, 0], H[0, 2],
+    H[2, 0], H[2, 2], H[3, 3]; :func:`element_lanes` reads no other on this path), fibre stress pf
+    and stretch lf, the CE update. The same functions as the
     general path of :func:`element_lanes` (:func:`fullfem.fe.material.spec_law_derivs`,
     :func:`fullfem.fe.material.full_stretch_parts`, :func:`surrogate.hill.ce_update`), so the same
     results bit for bit, without its per-lane law dispatch and scratch vectors; ``a1``, ``a2``: the
@@ -150,14 +152,11 @@ def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_p
     for w in range(W):                 # the matrix law, with U'(theta) of the element
         _, g0, g2, h00, h02, h20, h22 = spec_law_derivs(I1[w], detF[w], a1[w], a2[w])
         g[0, w] = g0
-        g[1, w] = 0.0
         g[2, w] = g2 + dU[w]
         H[0, 0, w] = h00
         H[0, 2, w] = h02
         H[2, 0, w] = h20
         H[2, 2, w] = h22
-        H[0, 1, w] = H[1, 0, w] = H[1, 1, w] = H[1, 2, w] = H[2, 1, w] = 0.0
-        H[0, 3, w] = H[1, 3, w] = H[2, 3, w] = H[3, 0, w] = H[3, 1, w] = H[3, 2, w] = 0.0
     for w in range(W):                 # the fibre: lambda_f = sqrt(I4), its CE update
         e = es[min(w, nl - 1)]
         f = fib_of[e]

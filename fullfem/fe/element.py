@@ -285,13 +285,14 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
         for w in range(W):
             I1[w] = 0.0
             I4[w] = 0.0
-            I2[w] = 0.0
         if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
             for i in range(3):
                 for J in range(3):
                     for w in range(W):
                         I1[w] += Fq[i, J, w] * Fq[i, J, w]
         else:
+            for w in range(W):
+                I2[w] = 0.0
             for i in range(3):
                 for J in range(3):
                     for w in range(W):
@@ -301,12 +302,12 @@ def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, 
                 for J in range(3):
                     for w in range(W):
                         I2[w] += C[i, J, w] * C[i, J, w]
+            for w in range(W):
+                I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
         for i in range(3):
             for w in range(W):
                 fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
                 I4[w] += fn[i, w] * fn[i, w]
-        for w in range(W):
-            I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
         # point functions: the shipped model's lane by lane without dispatch, any other per lane
         if shipped:
             _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,

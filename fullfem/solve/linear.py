@@ -458,10 +458,11 @@ class ReusedLUSolver(LinearSolver):
     the source bundle; 7 of the curve's 10 releases refactor), and the curve then took 126.7 and
     126.8 s against 115.5 and 102.3 s in alternating runs (more than the analyses saved: in
     profiles the other parts varied by up to 40 % from run to run; six runs since: 102.3-126.2 s,
-    median 118.4 s; a session later 101.7-107.0 s in four), at a peak of 1.69-1.70 against 1.53 GB. With ``keep_seed=False``, or factors larger
-    than ``keep_seed_max_mb`` (default ``KEEP_SEED_MAX_MB``; the 4x bundle's load clamp peaked at
-    6720 MiB keeping them, 4559 MiB without), a refactorisation drops the seed and frees its memory,
-    and the next release recomputes it.
+    median 118.4 s; a session later 101.7-107.0 s in four), at a peak of 1.69-1.70 against
+    1.53 GB. With ``keep_seed=False``, or factors larger than ``keep_seed_max_mb`` (default
+    ``KEEP_SEED_MAX_MB``; the 4x bundle's load clamp peaked at 6720 MiB keeping them, 4559 MiB
+    without), a refactorisation drops the seed and frees its memory, and the next release
+    recomputes it.
     """
 
     name = "lu_reuse"

@@ -18,6 +18,9 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -181,324 +184,344 @@ def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_p
         lf[w] = l_
 
 
-@njit(cache=True)
-def element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act,
-                  lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out, theta_out,
-                  work, slot, data):
-    """Elements ``es[0:nl]`` at once (nl <= W, the lanes of ``work``; padding lanes repeat the last
-    element and are not written): fe_out[e], lm_new[e], gp_out[e], status_out[e], theta_out[e] and,
-    if want_K, the element matrix: into Ke_out[e - e_K0], or, where ``slot`` has rows, added
-    straight into ``data[slot[e, r, c]]`` (the caller keeps elements that share a slot out of
-    concurrent calls); arguments as in :func:`element_loop`,
-    :func:`element_scatter_loop` and :func:`element_one` (``fib_mode`` applies where
-    ``fib_of[e] >= 0``)."""
-    W = work[0].shape[3]
-    (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
-     g1, H1, sg, sh) = work
-    V, v, detF, theta, dU, d2U, I1, I2, I4, pf, lf, ij = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
-                                                          s[8], s[9], s[10], s[11])
-    a1, a2 = s[12], s[13]             # SPEC matrix parameters of the lanes (the shipped-model path)
-    shipped = vol_mode == 0 and fib_mode == 2
-    for w in range(W):                # gather; padding lanes repeat the last element, never written
-        e = es[min(w, nl - 1)]
-        mi = mat_of[e]
-        shipped = shipped and mat_law[mi] == 0
-        a1[w] = mat_par[mi, 0]
-        a2[w] = mat_par[mi, 1]
-        for a in range(8):
-            nd = conn[e, a]
-            for i in range(3):
-                xe[a, i, w] = X[nd, i]
-                ue[a, i, w] = u[nd, i]
-        for i in range(3):
-            n0w[i, w] = n0[e, i]
-        st[w] = 0
-        V[w] = 0.0
-        v[w] = 0.0
-    # pass 1: reference gradients, F, element volumes
-    for q in range(8):
-        for i in range(3):
-            for j in range(3):
-                for w in range(W):
-                    jac[i, j, w] = 0.0
+@njit(nogil=True, cache=True)
+def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, mat_law, mat_par, fib_of, fib_par,
+                  fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out,
+                  theta_out, slot, data):
+    """The elements of the chunks ``chunks[c0:c1]`` (chunk c: elements ``chunk_ptr[c]:chunk_ptr[c + 1]``),
+    chunk after chunk, W elements at once in element order (W = ``lanes``, or if 0
+    :func:`lane_width` of the chunk: the lanes of its work arrays, :func:`lane_scratch`; padding
+    lanes repeat the last element and are not written): fe_out[e], lm_new[e], gp_out[e],
+    status_out[e], theta_out[e] and, if want_K, the element matrix: into Ke_out[e - e_K0], or,
+    where ``slot`` has rows, added straight into ``data[slot[e, r, c]]`` (the caller keeps chunks
+    that share a slot out of concurrent calls); the GIL is released. Arguments as in
+    :func:`element_loop`, :func:`element_scatter_loop` and :func:`element_one` (``fib_mode``
+    applies where ``fib_of[e] >= 0``).
+
+    The chunk loop lives in this one function, which every caller calls (no other compiled
+    function links this code): numba links a called function's code into its caller, and LLVM
+    optimises and emits it again there, which was most of a cold start."""
+    for jc in range(c0, c1):
+        ch = chunks[jc]
+        n_ch = chunk_ptr[ch + 1] - chunk_ptr[ch]
+        W = lanes if lanes > 0 else lane_width(n_ch)
+        work = lane_scratch(W, want_K)
+        es = np.empty(W, np.int64)
+        for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], W):
+            nl = min(W, chunk_ptr[ch + 1] - l0)
+            for w in range(nl):
+                es[w] = l0 + w
+            (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
+             g1, H1, sg, sh) = work
+            V, v, detF, theta, dU, d2U, I1, I2, I4, pf, lf, ij = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
+                                                                  s[8], s[9], s[10], s[11])
+            a1, a2 = s[12], s[13]             # SPEC matrix parameters of the lanes (the shipped-model path)
+            shipped = vol_mode == 0 and fib_mode == 2
+            for w in range(W):                # gather; padding lanes repeat the last element, never written
+                e = es[min(w, nl - 1)]
+                mi = mat_of[e]
+                shipped = shipped and mat_law[mi] == 0
+                a1[w] = mat_par[mi, 0]
+                a2[w] = mat_par[mi, 1]
                 for a in range(8):
-                    d = dn_ref[q, a, j]
-                    for w in range(W):
-                        jac[i, j, w] += xe[a, i, w] * d
-        _inv3_lanes(jac, ijac, wq[q])
-        for a in range(8):
-            d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
-            for J in range(3):
-                for w in range(W):
-                    dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    Fw[q, i, J, w] = 1.0 if i == J else 0.0
-                for a in range(8):
-                    for w in range(W):
-                        Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
-        _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
-        for w in range(W):
-            if detF[w] <= 0.0:
-                st[w] = 1
-            V[w] += wq[q, w]
-            v[w] += wq[q, w] * detF[w]
-    n_bad = 0
-    for w in range(W):
-        theta[w] = v[w] / V[w]
-        if st[w] != 0 or v[w] <= 0.0:
-            st[w] = 1
-            n_bad += 1
-    if n_bad == W:
-        for w in range(nl):
-            e = es[w]
-            status_out[e] = 1
-            theta_out[e] = theta[w]
-            fe_out[e, :] = 0.0
-            if want_K and slot.shape[0] == 0:
-                Ke_out[e - e_K0, :, :] = 0.0
-        return
-    for w in range(W):
-        if st[w] == 1:                # a failed lane is evaluated at F = I and not written
+                    nd = conn[e, a]
+                    for i in range(3):
+                        xe[a, i, w] = X[nd, i]
+                        ue[a, i, w] = u[nd, i]
+                for i in range(3):
+                    n0w[i, w] = n0[e, i]
+                st[w] = 0
+                V[w] = 0.0
+                v[w] = 0.0
+            # pass 1: reference gradients, F, element volumes
             for q in range(8):
                 for i in range(3):
+                    for j in range(3):
+                        for w in range(W):
+                            jac[i, j, w] = 0.0
+                        for a in range(8):
+                            d = dn_ref[q, a, j]
+                            for w in range(W):
+                                jac[i, j, w] += xe[a, i, w] * d
+                _inv3_lanes(jac, ijac, wq[q])
+                for a in range(8):
+                    d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
                     for J in range(3):
-                        Fw[q, i, J, w] = 1.0 if i == J else 0.0
-        dU[w] = 0.0
-        d2U[w] = 0.0
-        if vol_mode == 0:
-            mi = mat_of[es[min(w, nl - 1)]]
-            _, dU[w], d2U[w] = vol_energy_derivs(mat_law[mi], mat_par[mi], theta[w] if st[w] == 0 else 1.0)
-    for r in range(24):
-        for w in range(W):
-            fe[r, w] = 0.0
-            G[r, w] = 0.0
-    if want_K:                         # only the upper block triangle is accumulated and read
-        for r in range(24):
-            for c in range(r // 3 * 3, 24):
-                for w in range(W):
-                    Ke[r, c, w] = 0.0
-    for q in range(8):
-        Fq = Fw[q]
-        _inv3_lanes(Fq, Fi, detF)
-        for w in range(W):
-            I1[w] = 0.0
-            I4[w] = 0.0
-        if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
-            for i in range(3):
-                for J in range(3):
-                    for w in range(W):
-                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
-        else:
-            for w in range(W):
-                I2[w] = 0.0
-            for i in range(3):
-                for J in range(3):
-                    for w in range(W):
-                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
-                        C[i, J, w] = Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w] + Fq[2, i, w] * Fq[2, J, w]
-            for i in range(3):
-                for J in range(3):
-                    for w in range(W):
-                        I2[w] += C[i, J, w] * C[i, J, w]
-            for w in range(W):
-                I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
-        for i in range(3):
-            for w in range(W):
-                fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
-                I4[w] += fn[i, w] * fn[i, w]
-        # point functions: the shipped model's lane by lane without dispatch, any other per lane
-        if shipped:
-            _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
-                                   lm_new, st, g, H, pf, lf)
-        for w in range(0 if shipped else W):
-            e = es[min(w, nl - 1)]
-            mi = mat_of[e]
-            law = mat_law[mi]
-            g1[:] = 0.0
-            H1[:, :] = 0.0
-            gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
-            if vol_mode == 0:
-                g1[2] += dU[w]
-            else:
-                _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
-                g1[2] += dUq
-                H1[2, 2] += d2Uq
-            f = fib_of[e]
-            p = 0.0
-            l_ = 1.0
-            if f >= 0:
-                fp = fib_par[f]
-                l_ = fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1 else fibre_stretch_full(I4[w], sg, sh)
-                lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
-                if it < 0 and st[w] == 0:
-                    st[w] = 2
-                if w < nl and st[w] != 1:
-                    lm_new[e, q] = lmn
-                if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
-                    g1[3] += p * sg[3]
-                    H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
-                else:
-                    for a in range(4):
-                        g1[a] += p * sg[a]
-                        for b in range(4):
-                            H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
-            elif w < nl and st[w] != 1:
-                lm_new[e, q] = lm_old[e, q]
-            pf[w] = p
-            lf[w] = l_
-            for a in range(4):
-                g[a, w] = g1[a]
-                for b in range(4):
-                    H[a, b, w] = H1[a, b]
-        for w in range(nl):
-            if st[w] != 1:
-                e = es[w]
-                gp_out[e, q, 0] = detF[w]
-                gp_out[e, q, 1] = lf[w]
-                gp_out[e, q, 2] = pf[w]
-        # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
-        # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
-        # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
-        # so the results are the general path's bit for bit)
-        wqq = wq[q]
-        P = ijac                       # the first Piola stress P = sum_a g_a dI_a/dF (ijac is free in pass 2)
-        for i in range(3):
-            for J in range(3):
-                if shipped:
-                    for w in range(W):
-                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                        P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
-                else:
-                    for w in range(W):
-                        fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
-                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                        D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
-                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                        P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w] + g[2, w] * D[2, i, J, w]
-                                      + g[3, w] * D[3, i, J, w])
-        for a in range(8):
-            for i in range(3):
-                r = 3 * a + i
-                for w in range(W):
-                    d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
-                    fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
-                    G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
-        if not want_K:
-            continue
-        # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
-        if shipped:
-            for i in range(3):
-                for J in range(3):
-                    for w in range(W):
-                        E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
-                        E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
-                        E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
-        else:
-            for b in range(4):
+                        for w in range(W):
+                            dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
                 for i in range(3):
                     for J in range(3):
                         for w in range(W):
-                            E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
-                                             + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
-        for w in range(W):
-            ij[w] = 1.0 / detF[w]
-        # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
-        # with 3 i + J <= 3 k + L are computed, the other 36 copied
-        for iJ in range(9):
-            i, J = iJ // 3, iJ % 3
-            for kL in range(iJ, 9):
-                k, L = kL // 3, kL % 3
-                if shipped:
-                    for w in range(W):
-                        A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
-                                            + E[3, i, J, w] * D[3, k, L, w]
-                                            + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                                 - D[2, i, L, w] * D[2, k, J, w]))
-                    if i == k:
+                            Fw[q, i, J, w] = 1.0 if i == J else 0.0
+                        for a in range(8):
+                            for w in range(W):
+                                Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
+                _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
+                for w in range(W):
+                    if detF[w] <= 0.0:
+                        st[w] = 1
+                    V[w] += wq[q, w]
+                    v[w] += wq[q, w] * detF[w]
+            n_bad = 0
+            for w in range(W):
+                theta[w] = v[w] / V[w]
+                if st[w] != 0 or v[w] <= 0.0:
+                    st[w] = 1
+                    n_bad += 1
+            if n_bad == W:
+                for w in range(nl):
+                    e = es[w]
+                    status_out[e] = 1
+                    theta_out[e] = theta[w]
+                    fe_out[e, :] = 0.0
+                    if want_K and slot.shape[0] == 0:
+                        Ke_out[e - e_K0, :, :] = 0.0
+                continue
+            for w in range(W):
+                if st[w] == 1:                # a failed lane is evaluated at F = I and not written
+                    for q in range(8):
+                        for i in range(3):
+                            for J in range(3):
+                                Fw[q, i, J, w] = 1.0 if i == J else 0.0
+                dU[w] = 0.0
+                d2U[w] = 0.0
+                if vol_mode == 0:
+                    mi = mat_of[es[min(w, nl - 1)]]
+                    _, dU[w], d2U[w] = vol_energy_derivs(mat_law[mi], mat_par[mi], theta[w] if st[w] == 0 else 1.0)
+            for r in range(24):
+                for w in range(W):
+                    fe[r, w] = 0.0
+                    G[r, w] = 0.0
+            if want_K:                         # only the upper block triangle is accumulated and read
+                for r in range(24):
+                    for c in range(r // 3 * 3, 24):
                         for w in range(W):
-                            A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                            Ke[r, c, w] = 0.0
+            for q in range(8):
+                Fq = Fw[q]
+                _inv3_lanes(Fq, Fi, detF)
+                for w in range(W):
+                    I1[w] = 0.0
+                    I4[w] = 0.0
+                if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
+                    for i in range(3):
+                        for J in range(3):
+                            for w in range(W):
+                                I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                else:
+                    for w in range(W):
+                        I2[w] = 0.0
+                    for i in range(3):
+                        for J in range(3):
+                            for w in range(W):
+                                I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                                C[i, J, w] = (Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w]
+                                               + Fq[2, i, w] * Fq[2, J, w])
+                    for i in range(3):
+                        for J in range(3):
+                            for w in range(W):
+                                I2[w] += C[i, J, w] * C[i, J, w]
+                    for w in range(W):
+                        I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
+                for i in range(3):
+                    for w in range(W):
+                        fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
+                        I4[w] += fn[i, w] * fn[i, w]
+                # point functions: the shipped model's lane by lane without dispatch, any other per lane
+                if shipped:
+                    _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
+                                           lm_new, st, g, H, pf, lf)
+                for w in range(0 if shipped else W):
+                    e = es[min(w, nl - 1)]
+                    mi = mat_of[e]
+                    law = mat_law[mi]
+                    g1[:] = 0.0
+                    H1[:, :] = 0.0
+                    gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
+                    if vol_mode == 0:
+                        g1[2] += dU[w]
+                    else:
+                        _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
+                        g1[2] += dUq
+                        H1[2, 2] += d2Uq
+                    f = fib_of[e]
+                    p = 0.0
+                    l_ = 1.0
+                    if f >= 0:
+                        fp = fib_par[f]
+                        l_ = (fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1
+                              else fibre_stretch_full(I4[w], sg, sh))
+                        lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
+                        if it < 0 and st[w] == 0:
+                            st[w] = 2
+                        if w < nl and st[w] != 1:
+                            lm_new[e, q] = lmn
+                        if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
+                            g1[3] += p * sg[3]
+                            H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
+                        else:
+                            for a in range(4):
+                                g1[a] += p * sg[a]
+                                for b in range(4):
+                                    H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
+                    elif w < nl and st[w] != 1:
+                        lm_new[e, q] = lm_old[e, q]
+                    pf[w] = p
+                    lf[w] = l_
+                    for a in range(4):
+                        g[a, w] = g1[a]
+                        for b in range(4):
+                            H[a, b, w] = H1[a, b]
+                for w in range(nl):
+                    if st[w] != 1:
+                        e = es[w]
+                        gp_out[e, q, 0] = detF[w]
+                        gp_out[e, q, 1] = lf[w]
+                        gp_out[e, q, 2] = pf[w]
+                # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
+                # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
+                # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
+                # so the results are the general path's bit for bit)
+                wqq = wq[q]
+                P = ijac                       # the first Piola stress P = sum_a g_a dI_a/dF (ijac is free in pass 2)
+                for i in range(3):
+                    for J in range(3):
+                        if shipped:
+                            for w in range(W):
+                                D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                                D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                                D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                                P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
+                        else:
+                            for w in range(W):
+                                fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
+                                D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                                D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
+                                D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                                D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                                P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w]
+                                              + g[2, w] * D[2, i, J, w]
+                                              + g[3, w] * D[3, i, J, w])
+                for a in range(8):
+                    for i in range(3):
+                        r = 3 * a + i
+                        for w in range(W):
+                            d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
+                            fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
+                            G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
+                if not want_K:
+                    continue
+                # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
+                if shipped:
+                    for i in range(3):
+                        for J in range(3):
+                            for w in range(W):
+                                E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
+                                E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
+                                E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
+                else:
+                    for b in range(4):
+                        for i in range(3):
+                            for J in range(3):
+                                for w in range(W):
+                                    E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
+                                                     + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
+                for w in range(W):
+                    ij[w] = 1.0 / detF[w]
+                # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
+                # with 3 i + J <= 3 k + L are computed, the other 36 copied
+                for iJ in range(9):
+                    i, J = iJ // 3, iJ % 3
+                    for kL in range(iJ, 9):
+                        k, L = kL // 3, kL % 3
+                        if shipped:
+                            for w in range(W):
+                                A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
+                                                    + E[3, i, J, w] * D[3, k, L, w]
+                                                    + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                                         - D[2, i, L, w] * D[2, k, J, w]))
+                            if i == k:
+                                for w in range(W):
+                                    A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                                if J == L:
+                                    for w in range(W):
+                                        A[i, J, k, L, w] += 2.0 * g[0, w]
+                            if kL != iJ:
+                                for w in range(W):
+                                    A[k, L, i, J, w] = A[i, J, k, L, w]
+                            continue
+                        for w in range(W):
+                            A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
+                                                + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
+                                                + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                                     - D[2, i, L, w] * D[2, k, J, w])
+                                                + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
+                                                                   - Fq[i, L, w] * Fq[k, J, w]))
                         if J == L:
                             for w in range(W):
-                                A[i, J, k, L, w] += 2.0 * g[0, w]
-                    if kL != iJ:
-                        for w in range(W):
-                            A[k, L, i, J, w] = A[i, J, k, L, w]
-                    continue
-                for w in range(W):
-                    A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
-                                        + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
-                                        + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                             - D[2, i, L, w] * D[2, k, J, w])
-                                        + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
-                                                           - Fq[i, L, w] * Fq[k, J, w]))
-                if J == L:
-                    for w in range(W):
-                        A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w] + Fq[i, 1, w] * Fq[k, 1, w]
-                                                             + Fq[i, 2, w] * Fq[k, 2, w])
-                if i == k:
-                    for w in range(W):
-                        A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
-                    if J == L:
-                        for w in range(W):
-                            A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
-                if kL != iJ:
-                    for w in range(W):
-                        A[k, L, i, J, w] = A[i, J, k, L, w]
-        for a in range(8):
-            for i in range(3):
-                for k in range(3):
-                    for L in range(3):
-                        for w in range(W):
-                            T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w] + dN[q, a, 1, w] * A[i, 1, k, L, w]
-                                                         + dN[q, a, 2, w] * A[i, 2, k, L, w])
-        for a in range(8):
-            for b in range(a, 8):
-                for i in range(3):
-                    for k in range(3):
-                        for w in range(W):
-                            Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
-                                                            + T[a, i, k, 1, w] * dN[q, b, 1, w]
-                                                            + T[a, i, k, 2, w] * dN[q, b, 2, w])
-    if want_K and vol_mode == 0:
-        for w in range(W):
-            ij[w] = d2U[w] / V[w]
-        for r in range(24):
-            for c in range(r // 3 * 3, 24):
-                for w in range(W):
-                    Ke[r, c, w] += ij[w] * G[r, w] * G[c, w]
-    if want_K:                         # diagonal blocks: the lower triangle mirrored (exact symmetry)
-        for a in range(8):
-            for i in range(3):
-                for k in range(i + 1, 3):
-                    for w in range(W):
-                        Ke[3 * a + i, 3 * a + k, w] = Ke[3 * a + k, 3 * a + i, w]
-    for w in range(nl):                # scatter the lanes out
-        e = es[w]
-        status_out[e] = st[w]
-        theta_out[e] = theta[w]
-        if st[w] == 1:
-            fe_out[e, :] = 0.0
-            if want_K and slot.shape[0] == 0:
-                Ke_out[e - e_K0, :, :] = 0.0
-            continue
-        for r in range(24):
-            fe_out[e, r] = fe[r, w]
-        if want_K and slot.shape[0] > 0:
-            _add_lane_matrix(Ke, w, slot[e], data)
-        elif want_K:
-            Ko = Ke_out[e - e_K0]
-            for a in range(8):
-                for b in range(a, 8):
+                                A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w]
+                                                                     + Fq[i, 1, w] * Fq[k, 1, w]
+                                                                     + Fq[i, 2, w] * Fq[k, 2, w])
+                        if i == k:
+                            for w in range(W):
+                                A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
+                            if J == L:
+                                for w in range(W):
+                                    A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
+                        if kL != iJ:
+                            for w in range(W):
+                                A[k, L, i, J, w] = A[i, J, k, L, w]
+                for a in range(8):
                     for i in range(3):
                         for k in range(3):
-                            x = Ke[3 * a + i, 3 * b + k, w]
-                            Ko[3 * a + i, 3 * b + k] = x
-                            Ko[3 * b + k, 3 * a + i] = x
+                            for L in range(3):
+                                for w in range(W):
+                                    T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w]
+                                                                 + dN[q, a, 1, w] * A[i, 1, k, L, w]
+                                                                 + dN[q, a, 2, w] * A[i, 2, k, L, w])
+                for a in range(8):
+                    for b in range(a, 8):
+                        for i in range(3):
+                            for k in range(3):
+                                for w in range(W):
+                                    Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
+                                                                    + T[a, i, k, 1, w] * dN[q, b, 1, w]
+                                                                    + T[a, i, k, 2, w] * dN[q, b, 2, w])
+            if want_K and vol_mode == 0:
+                for w in range(W):
+                    ij[w] = d2U[w] / V[w]
+                for r in range(24):
+                    for c in range(r // 3 * 3, 24):
+                        for w in range(W):
+                            Ke[r, c, w] += ij[w] * G[r, w] * G[c, w]
+            if want_K:                         # diagonal blocks: the lower triangle mirrored (exact symmetry)
+                for a in range(8):
+                    for i in range(3):
+                        for k in range(i + 1, 3):
+                            for w in range(W):
+                                Ke[3 * a + i, 3 * a + k, w] = Ke[3 * a + k, 3 * a + i, w]
+            for w in range(nl):                # scatter the lanes out
+                e = es[w]
+                status_out[e] = st[w]
+                theta_out[e] = theta[w]
+                if st[w] == 1:
+                    fe_out[e, :] = 0.0
+                    if want_K and slot.shape[0] == 0:
+                        Ke_out[e - e_K0, :, :] = 0.0
+                    continue
+                for r in range(24):
+                    fe_out[e, r] = fe[r, w]
+                if want_K and slot.shape[0] > 0:
+                    _add_lane_matrix(Ke, w, slot[e], data)
+                elif want_K:
+                    Ko = Ke_out[e - e_K0]
+                    for a in range(8):
+                        for b in range(a, 8):
+                            for i in range(3):
+                                for k in range(3):
+                                    x = Ke[3 * a + i, 3 * b + k, w]
+                                    Ko[3 * a + i, 3 * b + k] = x
+                                    Ko[3 * b + k, 3 * a + i] = x
 
 
 @njit(cache=True)
@@ -533,13 +556,14 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     th = np.zeros(1)
     fib = np.zeros(1, np.int64)
     fib[0] = 0 if has_fib else -1
+    one = np.array([0, 1], np.int64)               # chunk 0: element 0
     # (np.int64 / np.bool_: no literal arguments, which would specialise element_lanes once more)
-    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.zeros(1, np.int64), np.int64(1),
+    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, one, np.zeros(1, np.int64), np.int64(0), np.int64(1),
+                  np.int64(1),
                   np.zeros(1, np.int64), np.full(1, law), mp.reshape(1, -1), fib, fp.reshape(1, -1),
                   np.int64(has_fib if has_fib else 1), n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8),
                   dt, np.bool_(want_K), np.int64(vol_mode), fe.reshape(1, 24), Ke.reshape(1, 24, 24), np.int64(0),
-                  lm_new.reshape(1, 8), gp_out.reshape(1, 8, -1), st, th, lane_scratch(np.int64(1), np.bool_(True)),
-                  np.zeros((0, 24, 24), np.int32), np.zeros(0))
+                  lm_new.reshape(1, 8), gp_out.reshape(1, 8, -1), st, th, np.zeros((0, 24, 24), np.int32), np.zeros(0))
     return st[0], th[0]
 
 
@@ -562,22 +586,28 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     W = lanes if lanes > 0 else LANES
     n_groups = (e1 - e0 + W - 1) // W
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
+    group_ptr = np.minimum(e0 + W * np.arange(n_groups + 1), e1)     # chunk g: lane group g
+    groups = np.arange(n_groups)
     no_slots = np.zeros((0, 24, 24), np.int32)    # element matrices go to Ke
     no_data = np.zeros(0)
     for t in prange(n_tasks):
-        work = lane_scratch(W, want_K)        # once per task (~1.3 MB with the tangent's, 128 lanes)
-        es = np.empty(W, np.int64)
-        for gi in range(t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks):
-            l0 = e0 + gi * W
-            nl = min(W, e1 - l0)
-            for w in range(nl):
-                es[w] = l0 + w
-            element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0,
-                          act, lm_old, dt, want_K, vol_mode, fe, Ke, e0, lm_new, gp_out, status, theta, work,
-                          no_slots, no_data)
+        element_lanes(X, conn, u, dn_ref, group_ptr, groups, t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks,
+                      W, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act, lm_old, dt, want_K, vol_mode,
+                      fe, Ke, e0, lm_new, gp_out, status, theta, no_slots, no_data)
 
 
-@njit(parallel=True, cache=True)
+_POOL: list = [None, 0]          # the thread pool of element_scatter_loop and its size
+_NO_KE = np.zeros((0, 24, 24))   # element_scatter_loop's element matrices go to data
+
+
+def _thread_pool(n: int) -> ThreadPoolExecutor:
+    if _POOL[1] < n:
+        if _POOL[0] is not None:
+            _POOL[0].shutdown(wait=True)
+        _POOL[0], _POOL[1] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="element_lanes"), n
+    return _POOL[0]
+
+
 def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
                          fib_par, n0, act, lm_old, dt, fe, lm_new, gp_out, status, theta, fib_mode, vol_mode, slot,
                          data, want_K):
@@ -586,33 +616,36 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     entries nobody needs, e.g. the prescribed rows, may all go to one last slot of data: its
     value is then meaningless, as chunks of a colour add to it concurrently). Without the
     tangent (``slot``, ``data`` unused) any contiguous chunks in one colour will do
-    (:func:`fullfem.fe.assembly.residual_chunks`): :class:`fullfem.fe.problem.Problem` calls this one
-    parallel loop for both, so a cold start compiles one instead of also :func:`element_loop`
-    (this one 59 s cold, coarse bundle, one thread, with 18.5 s for :func:`element_lanes`; of
-    it, in LLVM (``NUMBA_LLVM_PASS_TIMINGS=1``), 6.9 s optimising and 4.4 s emitting element_lanes'
-    own module, and 8.6 s and 4.7 s this loop's, into which element_lanes is linked again).
+    (:func:`fullfem.fe.assembly.residual_chunks`): :class:`fullfem.fe.problem.Problem` calls this
+    for both.
 
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
-    ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
-    :func:`lane_width` elements at a time in element order), the colours one after the other. Chunks
-    of one colour must never share a slot but that last one (:func:`fullfem.fe.assembly.scatter_chunks`),
-    so every other entry of data is summed in the same order whatever the thread count.
+    ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel, in
+    ``numba.get_num_threads()`` threads that each take a contiguous run of them
+    (:func:`element_lanes`, which releases the GIL), the colours one after the other. Chunks of
+    one colour must never share a slot but that last one
+    (:func:`fullfem.fe.assembly.scatter_chunks`), so every other entry of data is summed in the
+    same order whatever the thread count.
     fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
+
+    Python threads rather than a numba ``prange``: a parallel loop links the kernel's code into
+    its gufunc, the gufunc's wrapper and the loop itself, and LLVM optimised and emitted it again
+    in each (``element_lanes`` four times over); a plain nogil
+    function links it once. A colour costs one round of thread hand-offs (tens of us).
     """
-    no_Ke = np.zeros((0, 24, 24))                 # element matrices go to data
-    # np.int64 instead of a literal 0: a literal argument would compile element_lanes (~45 s
-    # cold) once more, specialised for it, besides element_loop's and element_one's
-    e_K0 = np.int64(0)
+    args = (0, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe,
+            _NO_KE, 0, lm_new, gp_out, status, theta, slot, data)
+    n_threads = numba.get_num_threads()
     for g in range(colour_ptr.size - 1):
-        for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
-            ch = chunks[colour_ptr[g] + j]
-            W = lane_width(chunk_ptr[ch + 1] - chunk_ptr[ch])
-            work = lane_scratch(W, want_K)
-            es = np.empty(W, np.int64)
-            for l0 in range(chunk_ptr[ch], chunk_ptr[ch + 1], W):
-                nl = min(W, chunk_ptr[ch + 1] - l0)
-                for w in range(nl):
-                    es[w] = l0 + w
-                element_lanes(X, conn, u, dn_ref, es, nl, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode,
-                              n0, act, lm_old, dt, want_K, vol_mode, fe, no_Ke, e_K0, lm_new, gp_out, status, theta,
-                              work, slot, data)
+        a, n = int(colour_ptr[g]), int(colour_ptr[g + 1] - colour_ptr[g])
+        T = min(n_threads, n)
+        if T <= 1:
+            element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, a, a + n, *args)
+            continue
+        cuts = [a + n * t // T for t in range(T + 1)]
+        pool = _thread_pool(T - 1)
+        jobs = [pool.submit(element_lanes, X, conn, u, dn_ref, chunk_ptr, chunks, cuts[t], cuts[t + 1], *args)
+                for t in range(1, T)]
+        element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, cuts[0], cuts[1], *args)
+        for j in jobs:
+            j.result()

@@ -78,8 +78,7 @@ def calibrated_model(base: HillBundle, candidate: str, values: Sequence[float]) 
             else:
                 kw["k_c"] = u.k_c * s
         units.append(u.replace(**kw))
-    return HillBundle(units, base.phi, names=base.names, L0_um=base.L0_um, area_um2=base.area_um2,
-                      matrix=base.matrix, activation=base.activation)
+    return base.replace(units=units)
 
 
 def _kinds(candidate: str) -> tuple:

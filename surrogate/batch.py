@@ -16,7 +16,10 @@ Matrix: the calibrated surrogate (``surrogate_bundle.toml`` of a run, ``matrix_i
 true``) carries the matrix's uniaxial stress (:mod:`surrogate.matrix1d`) in parallel with the
 units; :meth:`MuscleBatch.from_bundle_file` builds that batch in one line, and every stress
 (steady, of the state, of a step) then includes it, as :class:`surrogate.bundle.HillBundle`'s
-protocols do. Without a matrix (``matrix=None``, the default) it is left out.
+protocols do. Without a matrix (``matrix=None``, the default) it is left out. A bundle with an
+extracellular matrix (``ecm_area_fraction`` phi_e, a run on a section with ECM) has every stress
+per total area: the units weighted by (1 - phi_e) phi_i (:attr:`MuscleBatch.phi_total`), the
+matrix by (1 - phi_e) and the ECM's matrix by phi_e, as in the bundle.
 
 Two forms of the dynamics are offered:
 
@@ -48,7 +51,7 @@ from numba import njit, prange
 
 from .hill import ce_rate, ce_update, p_pe, p_se
 from .matrix1d import matrix_uniaxial, packed_matrix
-from .params import K, FibreParams, MatrixParams, ParameterError, pack
+from .params import K, FibreParams, MatrixParams, ParameterError, check_ecm, pack
 from .steady_fast import steady_stress_units
 from .timestep import solve_stretch_for_stress
 
@@ -153,14 +156,20 @@ class MuscleBatch:
     fractions : (B, n) area fractions, each row > 0 where used and summing to 1
     matrix : optional :class:`MatrixParams`: the matrix's uniaxial stress in parallel with the
         units (the calibrated surrogate; see :meth:`from_bundle_file`); None leaves it out
+    ecm_area_fraction, ecm_shear_factor : the extracellular matrix of every bundle, as
+        :class:`surrogate.bundle.HillBundle`'s (default 0 and 1: no ECM)
     """
 
-    def __init__(self, units: Sequence[FibreParams], fractions, matrix: MatrixParams | None = None):
+    def __init__(self, units: Sequence[FibreParams], fractions, matrix: MatrixParams | None = None,
+                 ecm_area_fraction: float = 0.0, ecm_shear_factor: float = 1.0):
         if matrix is not None and not isinstance(matrix, MatrixParams):
             raise ParameterError(f"MuscleBatch: matrix = {matrix!r}, rule: a surrogate.params.MatrixParams or None")
+        phi_e, factor = check_ecm("MuscleBatch", ecm_area_fraction, ecm_shear_factor)
         self.units = tuple(units)
         self.matrix = matrix
-        self.packed_matrix = packed_matrix(matrix)     #: the matrix for the numba kernels (zeros: none)
+        self.ecm_area_fraction, self.ecm_shear_factor = phi_e, factor
+        ecm = None if matrix is None else matrix.with_shear_factor(factor, "ecm_shear_factor")
+        self.packed_matrix = packed_matrix(matrix, ecm, phi_e)   #: the matrix terms for the numba kernels
         self.P = pack(self.units)
         phi = np.ascontiguousarray(np.atleast_2d(np.asarray(fractions, dtype=float)))
         if phi.shape[1] != len(self.units):
@@ -174,15 +183,18 @@ class MuscleBatch:
             b = int(np.argmax(bad))
             raise ParameterError(f"MuscleBatch: fractions[{b}] sum to {phi[b].sum():.12g}, rule: sum = 1")
         self.phi = phi
+        self.phi_total = np.ascontiguousarray((1.0 - phi_e) * phi)   #: (B, n) the units' shares of the total area
         self.default_activation = np.ones(len(self.units))    #: each unit's activation in its source bundle
 
     @classmethod
     def from_bundle(cls, bundle, fractions=None) -> "MuscleBatch":
-        """The batch of a :class:`surrogate.bundle.HillBundle`: its units, its matrix (if any)
-        and, unless ``fractions`` (B, n) are given, its area fractions as one bundle (B = 1).
+        """The batch of a :class:`surrogate.bundle.HillBundle`: its units, its matrix (if any), its
+        ECM (area fraction and shear factor, kept for every bundle) and, unless ``fractions`` (B, n)
+        are given, its area fractions as one bundle (B = 1).
         ``default_activation`` is the bundle's per-unit activation (pass it as ``activation``
         to evaluate the bundle as its protocols do)."""
-        m = cls(bundle.units, bundle.phi[None] if fractions is None else fractions, matrix=bundle.matrix)
+        m = cls(bundle.units, bundle.phi[None] if fractions is None else fractions, matrix=bundle.matrix,
+                ecm_area_fraction=bundle.ecm_area_fraction, ecm_shear_factor=bundle.ecm_shear_factor)
         m.default_activation = np.array(bundle.activation, dtype=float)
         return m
 
@@ -275,7 +287,7 @@ class MuscleBatch:
         _expand_units(lf, v, a, n, w["lf"], w["v"], w["a"], w["idx"])
         units = steady_stress_units(w["lf"], w["v"], a if per_unit else w["a"], self.P, w["idx"], w["units"],
                                     w["redo"])
-        return _weighted_sum(units, self.phi, lf, self.packed_matrix, np.empty(B))
+        return _weighted_sum(units, self.phi_total, lf, self.packed_matrix, np.empty(B))
 
     def _work_arrays(self) -> dict:
         """Per-unit work arrays, allocated once per batch: fresh 10^6-muscle arrays cost more in
@@ -312,11 +324,11 @@ class MuscleBatch:
         return out
 
     def stress(self, lambda_m, length_L0) -> np.ndarray:
-        """Bundle stress (kPa) of the state: sum phi (P_PE(length) + P_SE(lambda_s)) plus the
-        matrix's (if any), the force that goes with :meth:`ce_rate` in an ODE (it depends on
+        """Bundle stress (kPa) of the state: sum phi_total (P_PE(length) + P_SE(lambda_s)) plus the
+        matrix terms (if any), the force that goes with :meth:`ce_rate` in an ODE (it depends on
         the state only)."""
         lm = self._state(lambda_m)
-        return _stress_bundles(lm, self._vec("length_L0", length_L0, positive=True), self.P, self.phi,
+        return _stress_bundles(lm, self._vec("length_L0", length_L0, positive=True), self.P, self.phi_total,
                                self.packed_matrix, np.empty(self.n_bundles))
 
     def ce_step(self, lambda_m, length_L0, dt_s: float, activation):
@@ -330,7 +342,7 @@ class MuscleBatch:
         lm_new, s, ds, it = np.empty_like(lm), np.empty(B), np.empty(B), np.empty(B, np.int64)
         _ce_step_bundles(lm, self._vec("length_L0", length_L0, positive=True), self._dt(dt_s),
                          self._act(activation, per_unit=True),
-                         self.P, self.phi, self.packed_matrix, lm_new, s, ds, it)
+                         self.P, self.phi_total, self.packed_matrix, lm_new, s, ds, it)
         if np.any(it < 0):
             raise RuntimeError(f"MuscleBatch.ce_step: CE update failed in bundles {np.flatnonzero(it < 0)[:10]}")
         return lm_new, s, ds
@@ -342,7 +354,7 @@ class MuscleBatch:
         lf, lm_new, it = np.empty(B), np.empty_like(lm), np.empty(B, np.int64)
         _stress_step_bundles(self._vec("stress_kPa", stress_kPa, nonnegative=True),
                              self._vec("length_guess_L0", length_guess_L0, positive=True),
-                             lm, self._dt(dt_s), self._act(activation, per_unit=True), self.P, self.phi,
+                             lm, self._dt(dt_s), self._act(activation, per_unit=True), self.P, self.phi_total,
                              self.packed_matrix, lf, lm_new, it)
         if np.any(it < 0):
             raise RuntimeError(f"MuscleBatch.stress_step: no length reaches the load in bundles"

@@ -5,6 +5,12 @@ fraction phi_i (sum 1). All units share one length and one velocity; the bundle'
 nominal stress is sum_i phi_i P_i. Protocols of SPEC section 5 run in the time
 domain and return pandas DataFrames with units in the column names.
 
+A section with an extracellular matrix (ECM, ``ecm_area_fraction`` phi_e of the total
+cross-section, fibres + ECM) has its stress per total area: (1 - phi_e) [sum_i phi_i P_i +
+P_matrix] + phi_e P_ecm, the ECM carrying matrix stress only, in parallel (the exact 1D
+counterpart of a homogeneously stretched prism of fibres and ECM; P_ecm is the matrix's
+with its shear coefficient times ``ecm_shear_factor``, as the FE's ECM elements).
+
 Sign conventions: ``V_L0_per_s`` is a *shortening* velocity (positive when the
 bundle shortens), as in force-velocity tables; ``length_L0`` is l / L0.
 
@@ -31,7 +37,7 @@ from scipy.optimize import brentq
 
 from . import hill, timestep
 from .matrix1d import packed_matrix
-from .params import FibreParams, MatrixParams, ParameterError, pack
+from .params import FibreParams, MatrixParams, ParameterError, check_ecm, pack
 
 
 class ProtocolError(RuntimeError):
@@ -46,7 +52,8 @@ def _check_converged(what: str, t, failed: int) -> None:
 
 
 class HillBundle:
-    """N Hill units in parallel with area fractions ``area_fractions`` (sum 1).
+    """N Hill units in parallel with area fractions ``area_fractions`` (sum 1 over the fibres),
+    optionally beside an extracellular matrix.
 
     Parameters
     ----------
@@ -60,11 +67,28 @@ class HillBundle:
         3D fibre; used by the time-domain protocols (the steady relations leave it out)
     activation : each unit's activation when a method is not given one (default 1: maximal;
         a scalar, one per unit or a mapping, see :meth:`activation_levels`)
+    ecm_area_fraction : phi_e in [0, 1): the ECM's share of the total area ``area_um2``; every
+        stress (steady and time domain) is then per total area, the fibre units weighted by
+        (1 - phi_e) phi_i (:attr:`phi_total`) and the ECM carrying matrix stress only
+        (0, default: no ECM, the stress per fibre area)
+    ecm_shear_factor : the ECM's matrix is ``matrix`` with alpha_m1 times this factor > 0, the
+        bulk modulus kept (:meth:`MatrixParams.with_shear_factor`, the FE's ``ecm_shear_factor``;
+        default 1: the same matrix); without ``matrix`` the ECM carries no stress either
+
+    Examples
+    --------
+    >>> from surrogate import load_parameter_set
+    >>> ps = load_parameter_set()
+    >>> hb = HillBundle.from_types(ps, {"fast": 0.5, "slow": 0.5})
+    >>> he = hb.replace(ecm_area_fraction=0.1, matrix=ps.matrix)
+    >>> round(he.isometric_stress() / hb.isometric_stress(), 12), he.phi.sum(), he.phi_total.sum()
+    (0.9, 1.0, 0.9)
     """
 
     def __init__(self, units: Sequence[FibreParams], area_fractions: Sequence[float],
                  names: Sequence[str] | None = None, L0_um: float = 500.0,
-                 area_um2: float | None = None, matrix: MatrixParams | None = None, activation=1.0):
+                 area_um2: float | None = None, matrix: MatrixParams | None = None, activation=1.0,
+                 ecm_area_fraction: float = 0.0, ecm_shear_factor: float = 1.0):
         units = list(units)
         phi = np.asarray(area_fractions, dtype=float).ravel()
         if not units:
@@ -80,6 +104,7 @@ class HillBundle:
             raise ParameterError(f"HillBundle: L0_um = {L0_um} violates rule L0_um > 0")
         if area_um2 is not None and not (np.isfinite(area_um2) and area_um2 > 0):
             raise ParameterError(f"HillBundle: area_um2 = {area_um2} violates rule area_um2 > 0")
+        phi_e, factor = check_ecm("HillBundle", ecm_area_fraction, ecm_shear_factor)
         if names is None:
             base = [u.name for u in units]
             names = [f"{n}{i}" if base.count(n) > 1 else n for i, n in enumerate(base)]
@@ -92,7 +117,14 @@ class HillBundle:
         self.L0_um = float(L0_um)
         self.area_um2 = area_um2
         self.matrix = matrix
-        self.packed_matrix = packed_matrix(matrix)     #: the matrix for the numba kernels (zeros: none)
+        self.ecm_area_fraction = phi_e                 #: ECM area / total area (0: no ECM)
+        self.ecm_shear_factor = factor                 #: the ECM matrix's alpha_m1 / the matrix's
+        #: the ECM's matrix (None without a matrix)
+        self.ecm_matrix = None if matrix is None else matrix.with_shear_factor(factor, "ecm_shear_factor")
+        #: each unit's share of the total area, (1 - phi_e) phi_i: the weights of every stress
+        self.phi_total = (1.0 - phi_e) * phi
+        #: the matrix terms for the numba kernels (zeros: none; :func:`surrogate.matrix1d.packed_matrix`)
+        self.packed_matrix = packed_matrix(matrix, self.ecm_matrix, phi_e)
         self.activation = np.ones(len(units))
         self.activation = self.activation_levels(activation)   #: each unit's default activation
 
@@ -114,8 +146,27 @@ class HillBundle:
         >>> hm.names == hb.names and hm.matrix is ps.matrix and hb.matrix is None
         True
         """
-        return HillBundle(self.units, self.phi, names=self.names, L0_um=self.L0_um, area_um2=self.area_um2,
-                          matrix=matrix, activation=self.activation)
+        return self.replace(matrix=matrix)
+
+    def replace(self, **changes) -> "HillBundle":
+        """A copy with some constructor arguments changed (``units``, ``area_fractions``,
+        ``names``, ``L0_um``, ``area_um2``, ``matrix``, ``activation``, ``ecm_area_fraction``,
+        ``ecm_shear_factor``), validated again.
+
+        Examples
+        --------
+        >>> from surrogate import load_parameter_set
+        >>> hb = HillBundle.from_types(load_parameter_set(), {"fast": 0.5, "slow": 0.5}, ecm_area_fraction=0.1)
+        >>> hb.replace(activation=0.5).activation.tolist(), hb.replace(L0_um=1e3).ecm_area_fraction
+        ([0.5, 0.5], 0.1)
+        """
+        args = {"units": self.units, "area_fractions": self.phi, "names": self.names, "L0_um": self.L0_um,
+                "area_um2": self.area_um2, "matrix": self.matrix, "activation": self.activation,
+                "ecm_area_fraction": self.ecm_area_fraction, "ecm_shear_factor": self.ecm_shear_factor}
+        unknown = set(changes) - set(args)
+        if unknown:
+            raise ParameterError(f"HillBundle.replace: unknown argument(s) {sorted(unknown)}; allowed: {sorted(args)}")
+        return HillBundle(**{**args, **changes})
 
     # ------------------------------------------------------------------ activation
     def _per_unit(self, what: str, value) -> np.ndarray:
@@ -154,8 +205,9 @@ class HillBundle:
     # ------------------------------------------------------------------ steady
     @property
     def P0_param_kPa(self) -> float:
-        """Area-weighted parameter P0 (kPa); the isometric stress is slightly lower (f_l < 1)."""
-        return float(self.phi @ self.P[:, 0])
+        """Area-weighted parameter P0 (kPa, per total area); the isometric stress is slightly
+        lower (f_l < 1)."""
+        return float(self.phi_total @ self.P[:, 0])
 
     def isometric_state(self, activation=None, length_L0: float = 1.0):
         """CE stretches (n,) and unit stresses (n,) (kPa) of the isometric steady state
@@ -165,8 +217,9 @@ class HillBundle:
         return np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
     def isometric_stress(self, activation=None, length_L0: float = 1.0) -> float:
-        """Steady isometric bundle stress, kPa (solves P_SE = P0 a f_l per unit)."""
-        return float(self.phi @ self.isometric_state(activation, length_L0)[1])
+        """Steady isometric bundle stress, kPa per total area (solves P_SE = P0 a f_l per unit;
+        the matrix and the ECM left out, as in every steady relation: at L0 they carry none)."""
+        return float(self.phi_total @ self.isometric_state(activation, length_L0)[1])
 
     def unit_steady_stresses(self, V_L0_per_s, lm=None, activation=None) -> np.ndarray:
         """Unit stresses (kPa) at steady shortening velocity V with CE stretches ``lm``.
@@ -187,8 +240,9 @@ class HillBundle:
         return out
 
     def steady_stress(self, V_L0_per_s, lm=None, activation=None) -> np.ndarray:
-        """Bundle stress (kPa) at steady shortening velocity V (see unit_steady_stresses)."""
-        return self.unit_steady_stresses(V_L0_per_s, lm, activation) @ self.phi
+        """Bundle stress (kPa per total area) at steady shortening velocity V (see
+        unit_steady_stresses)."""
+        return self.unit_steady_stresses(V_L0_per_s, lm, activation) @ self.phi_total
 
     def steady_velocity(self, stress_kPa: float, lm=None, activation=None) -> float:
         """Steady shortening velocity (L0/s) at bundle stress ``stress_kPa`` (direct solve)."""
@@ -224,7 +278,8 @@ class HillBundle:
 
         The other parameters (lambda_opt, lambda_min, alpha, beta, k, S, f_len) are the
         area-weighted means of this bundle's units. The unit's parameter P0 is set so
-        that its *isometric stress* (not its parameter) equals ``P0_kPa``.
+        that its *isometric stress* (not its parameter) equals ``P0_kPa``. The equivalent has
+        no ECM (``P0_kPa`` is already the stress per this bundle's total area, ``area_um2``).
         """
         mean = lambda attr: float(sum(f * getattr(u, attr) for f, u in zip(self.phi, self.units)))
         k = mean("k")
@@ -259,7 +314,7 @@ class HillBundle:
         lf, s, us, lm, failed = timestep.run(t, np.ascontiguousarray(mode, np.int64),
                                              np.ascontiguousarray(target, float),
                                              np.ascontiguousarray(act, float), float(lf0),
-                                             np.ascontiguousarray(lm0, float), self.P, self.phi, self.packed_matrix)
+                                             np.ascontiguousarray(lm0, float), self.P, self.phi_total, self.packed_matrix)
         _check_converged(what, t, failed)
         return self._frame(t, lf, s, us, lm, act)
 
@@ -341,7 +396,7 @@ class HillBundle:
         targets = np.ascontiguousarray(np.repeat(p[:, None] * P_iso, n, axis=1))
         lf, failed = timestep.run_many(t, np.full(n, timestep.MODE_STRESS), targets,
                                        np.ascontiguousarray(self._held(n, activation), float), 1.0,
-                                       np.ascontiguousarray(lm0, float), self.P, self.phi, self.packed_matrix)
+                                       np.ascontiguousarray(lm0, float), self.P, self.phi_total, self.packed_matrix)
         for pi, f in zip(p, failed):
             _check_converged(f"load clamp p = {pi}", t, f)
         return t, lf

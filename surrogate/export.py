@@ -117,21 +117,36 @@ class BundleModel:
 
 
 _BUNDLE_KEYS = {"params_file", "units", "area_fractions", "equivalent", "L0_um", "area_um2",
-                "matrix_in_parallel", "activation"}
+                "matrix_in_parallel", "activation", "ecm_area_fraction", "ecm_shear_factor"}
 
 
 def write_bundle_file(path, params_file, fractions: Mapping[str, float], equivalent: str | None = None,
                       L0_um: float = 500.0, area_um2: float | None = None,
                       info: Mapping[str, float] | None = None, header: str = "",
-                      matrix_in_parallel: bool = False, activation: Sequence[float] | None = None) -> Path:
+                      matrix_in_parallel: bool = False, activation: Sequence[float] | None = None,
+                      ecm_area_fraction: float = 0.0, ecm_shear_factor: float = 1.0) -> Path:
     """Write the bundle composition (``[bundle]``) and optional provenance (``[info]``).
 
     ``params_file`` is stored as given (a relative path is relative to the bundle
     file). With ``matrix_in_parallel`` the loaded multi-Hill model carries the parameter
     file's ``[matrix]`` in parallel (:meth:`HillBundle.with_matrix`; the calibrated
     surrogate of the workflows). ``activation`` (one level per unit) is the units' default
-    activation (:class:`HillBundle`'s; written only when given). The file is loaded back with
-    :func:`load_bundle_model` before returning.
+    activation (:class:`HillBundle`'s; written only when given). ``ecm_area_fraction`` and
+    ``ecm_shear_factor`` are the extracellular matrix of a section with ECM (:class:`HillBundle`'s;
+    written only when not 0 and 1; ``area_um2`` is then the total area, fibres and ECM; a file
+    without them has no ECM). The file is loaded back with :func:`load_bundle_model` before
+    returning.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from surrogate import load_parameter_set
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> f = write_bundle_file(d / "b.toml", load_parameter_set().source, {"fast": 0.5, "slow": 0.5},
+    ...                       matrix_in_parallel=True, ecm_area_fraction=0.12, ecm_shear_factor=0.5)
+    >>> hb = load_bundle_model(f).multi_hill
+    >>> hb.ecm_area_fraction, hb.ecm_shear_factor, hb.ecm_matrix.alpha_m1_kPa
+    (0.12, 0.5, 0.4105)
     """
     b = {"params_file": str(params_file), "units": list(fractions),
          "area_fractions": [float(x) for x in fractions.values()], "L0_um": float(L0_um)}
@@ -143,6 +158,10 @@ def write_bundle_file(path, params_file, fractions: Mapping[str, float], equival
         b["matrix_in_parallel"] = True
     if activation is not None:
         b["activation"] = [float(x) for x in activation]
+    if ecm_area_fraction != 0.0:
+        b["ecm_area_fraction"] = float(ecm_area_fraction)
+    if ecm_shear_factor != 1.0:
+        b["ecm_shear_factor"] = float(ecm_shear_factor)
     lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
     lines += ["# Lumped multi-Hill bundle: units (fibre types of params_file) in parallel with",
               "# these area fractions; 'equivalent' is the single-Hill equivalent's type.",
@@ -187,8 +206,17 @@ def load_bundle_model(path) -> BundleModel:
     act = b.get("activation", 1.0)
     if isinstance(act, list) and len(act) != len(units):
         raise ParameterError(f"{path} [bundle]: 'activation' must be a list, one per unit")
-    multi = HillBundle([ps[u] for u in units], fr, names=units, L0_um=L0, area_um2=area,
-                       matrix=ps.matrix if mip else None, activation=act)
+    ecm = {}
+    for k in ("ecm_area_fraction", "ecm_shear_factor"):
+        if k in b:
+            if isinstance(b[k], bool) or not isinstance(b[k], (int, float)):
+                raise ParameterError(f"{path} [bundle]: '{k}' must be a number, got {b[k]!r}")
+            ecm[k] = float(b[k])
+    try:
+        multi = HillBundle([ps[u] for u in units], fr, names=units, L0_um=L0, area_um2=area,
+                           matrix=ps.matrix if mip else None, activation=act, **ecm)
+    except ParameterError as e:
+        raise ParameterError(f"{path} [bundle]: {e}") from None
     single = None
     if "equivalent" in b:
         eq = ps[b["equivalent"]]

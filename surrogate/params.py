@@ -161,6 +161,23 @@ class MatrixParams:
         """Small-strain shear modulus mu = 2 alpha_m1 alpha_m2, kPa (W ~ a1 a2 (I1~ - 3))."""
         return 2.0 * self.alpha_m1_kPa * self.alpha_m2
 
+    def with_shear_factor(self, factor: float, what: str = "shear factor") -> "MatrixParams":
+        """This matrix with its shear (isochoric) coefficient alpha_m1 times ``factor`` > 0, its
+        bulk modulus kept: the softened matrix of the FE stage (``ecm_shear_factor``); 1 returns
+        ``self``. ``what`` names the factor in the error.
+
+        Examples
+        --------
+        >>> m = MatrixParams()
+        >>> m.with_shear_factor(0.5).alpha_m1_kPa, m.with_shear_factor(1.0) is m
+        (0.4105, True)
+        """
+        f = _number("matrix", what, factor)
+        _check("matrix", what, f, f > 0, f"{what} > 0")
+        if f == 1.0:
+            return self
+        return dataclasses.replace(self, name=f"{self.name} shear x{f:g}", alpha_m1_kPa=self.alpha_m1_kPa * f)
+
 
 @dataclass(frozen=True)
 class ParameterSet:
@@ -236,6 +253,20 @@ def load_parameter_set(path: str | Path | None = None) -> ParameterSet:
 def load_fibre_params(path: str | Path | None = None) -> Mapping[str, FibreParams]:
     """The fibre types of a parameter file, by name (e.g. ``'fast'``, ``'slow'``)."""
     return load_parameter_set(path).fibres
+
+
+def check_ecm(owner: str, ecm_area_fraction, ecm_shear_factor=1.0) -> tuple[float, float]:
+    """``(phi_e, factor)`` as floats, checked: 0 <= ecm_area_fraction < 1 and ecm_shear_factor > 0
+    (finite); a violation raises :class:`ParameterError` naming ``owner`` and the parameter.
+
+    >>> check_ecm("bundle", 0.2)
+    (0.2, 1.0)
+    """
+    phi_e = _number(owner, "ecm_area_fraction", ecm_area_fraction)
+    _check(owner, "ecm_area_fraction", phi_e, 0.0 <= phi_e < 1.0, "0 <= ecm_area_fraction < 1")
+    factor = _number(owner, "ecm_shear_factor", ecm_shear_factor)
+    _check(owner, "ecm_shear_factor", factor, factor > 0, "ecm_shear_factor > 0")
+    return phi_e, factor
 
 
 def pack(units) -> np.ndarray:

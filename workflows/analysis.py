@@ -78,12 +78,12 @@ def _fit(level, model, fv: pd.DataFrame, P_iso: float):
 
 def surrogate_models(cfg: RunConfig, ps, bm, sec) -> dict:
     """Lumped multi-Hill surrogate of every level: one unit per fibre, the bundle's
-    fibre types in parallel with the FE mesh's area fractions."""
+    fibre types in parallel with the FE mesh's area fractions (and, for a section with ECM,
+    the mesh's ECM area fraction and ``bundle.ecm_shear_factor``: the FE's total area)."""
     models = {f"fibre_{t}": HillBundle([ps[t]], [1.0], names=[t], activation=cfg.activation_of(t))
               for t in cfg.fibre_types}
-    b = bundle_surrogate(bm, per="type", section=sec)
-    models["bundle"] = HillBundle(b.units, b.phi, names=b.names, L0_um=b.L0_um, area_um2=b.area_um2,
-                                  activation=[cfg.activation_of(n) for n in b.names])
+    b = bundle_surrogate(bm, per="type", section=sec, ecm_shear_factor=cfg.ecm_shear_factor)
+    models["bundle"] = b.replace(activation=[cfg.activation_of(n) for n in b.names])
     return models
 
 
@@ -515,6 +515,7 @@ def export_surrogate(cfg, ps, bundle_hb, equivalent, fit, out: Path, calibrated:
                            L0_um=bundle_hb.L0_um, area_um2=bundle_hb.area_um2, info=info,
                            matrix_in_parallel=cb is not None,
                            activation=(None if np.all(bundle_hb.activation == 1.0) else bundle_hb.activation),
+                           ecm_area_fraction=bundle_hb.ecm_area_fraction, ecm_shear_factor=bundle_hb.ecm_shear_factor,
                            header="Bundle composition from the FE mesh areas; [info]: the fit"
                                   + (" and the calibration factors." if cb is not None else "."))
     return [p1, p2]

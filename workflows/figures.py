@@ -96,14 +96,16 @@ def _vmax(fits, series):
 
 
 def _weighted_mean_fit(fits, models, ref):
-    """Area weights (fast, slow) and the two fibres' fits, or None without them."""
+    """Area weights (fast, slow: their shares of the bundle's total area, fibres and any ECM)
+    and the two fibres' fits, or None without them."""
     ff, fs = fits.get(("fibre_fast", ref.get("fibre_fast"))), fits.get(("fibre_slow", ref.get("fibre_slow")))
     hb = models.get("bundle")
     if ff is None or fs is None or hb is None or not set(hb.names) >= {"fast", "slow"}:
         return None
     phi = dict(zip(hb.names, hb.phi))
     tot = phi["fast"] + phi["slow"]
-    return phi["fast"] / tot, phi["slow"] / tot, ff, fs
+    fibres = 1.0 - hb.ecm_area_fraction              # the ECM carries no active stress
+    return fibres * phi["fast"] / tot, fibres * phi["slow"] / tot, ff, fs
 
 
 def _mean_curve(mean, V):
@@ -150,7 +152,9 @@ def _velocity_plot(fv, fits, models, ref, power):
     if mean is not None:
         ax.plot(V, _mean_curve(mean, V) * (V if power else 1.0), "k:", lw=1.5)
         handles.append(Line2D([], [], color="k", ls=":", lw=1.5))
-        labels.append(f"mean of fast and slow fits\n(area-weighted, {100 * mean[1]:.1f} % slow)")
+        ecm = models["bundle"].ecm_area_fraction
+        labels.append(f"mean of fast and slow fits\n(area-weighted, {100 * mean[1] / (1.0 - ecm):.1f} % slow"
+                      + (f", {100 * ecm:.1f} % ECM)" if ecm else ")"))
     return fig, ax, series, handles, labels
 
 

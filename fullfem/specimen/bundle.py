@@ -28,7 +28,8 @@ index equals the type index.
 :func:`bundle_surrogate` builds the matching :class:`surrogate.bundle.HillBundle`:
 one unit per fibre (named by fibre id, so its ``stress_kPa[<id>]`` columns line up
 with the FE ones) or one per parameter set, with area fractions from the FE mesh
-areas (not the image's pixel areas).
+areas (not the image's pixel areas) and, for a section with ECM, the mesh's ECM area
+fraction and ``ecm_shear_factor``: its stress is per the same total area as the FE's.
 
 Examples
 --------
@@ -285,11 +286,16 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
 
 
 def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", section: Section | None = None,
-                     L0_um: float | None = None) -> HillBundle:
+                     L0_um: float | None = None, ecm_shear_factor: float | None = None) -> HillBundle:
     """The lumped multi-Hill bundle of the same fibres with the FE mesh's area fractions.
 
-    The fractions are over the fibres' area (they sum to 1), so for a section with ECM
-    the surrogate's stress is per fibre area, the FE bundle's per total area.
+    The fractions are over the fibres' area (they sum to 1). For a section with ECM the
+    bundle also has the mesh's ECM area fraction phi_e (ECM mesh area / total mesh area) and
+    ``area_um2`` the total area (fibres and ECM), so its stress is per the same total area
+    the FE bundle's is: (1 - phi_e) [sum_i phi_i P_i + P_matrix] + phi_e P_ecm
+    (:class:`surrogate.bundle.HillBundle`; the matrix terms once a matrix is added with
+    :meth:`~surrogate.bundle.HillBundle.with_matrix`). Bonded sections: phi_e = 0, the fibres'
+    area.
 
     Parameters
     ----------
@@ -297,26 +303,48 @@ def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", 
         gives the parameters; default the synthetic section)
     per : 'fibre' (one unit per fibre, named by its id) or 'type' (one unit per
         parameter set, named by the type name, numbered if a type has several sets)
+    ecm_shear_factor : the ECM's shear factor (the FE's, see :func:`bundle_specimen`); default:
+        the specimen's, or 1 for a mesh; a specimen's must not be contradicted
+
+    Examples
+    --------
+    >>> from fullfem.mesh.section import section_from_labels
+    >>> import numpy as np
+    >>> lab = np.zeros((12, 23), np.int32); lab[1:11, 1:11] = 1; lab[1:11, 12:22] = 2
+    >>> sec = section_from_labels(lab, 5.0, {1: "fast", 2: "slow"})
+    >>> bm = bundle_mesh(sec, mesh_pixel_um=5.0, n_axial=2, length_um=100.0)
+    >>> hb = bundle_surrogate(bm, section=sec)
+    >>> round(hb.ecm_area_fraction, 6), round(hb.area_um2 * (1 - hb.ecm_area_fraction), 1)
+    (0.047619, 5000.0)
     """
     if isinstance(specimen, BundleSpecimen):
         section = specimen.section
         ids = specimen.fibre_ids.tolist()
         areas = specimen.fibre_area_um2
         L0 = specimen.L0_um
+        ecm_area = specimen.ecm_area_um2
+        if ecm_shear_factor is not None and float(ecm_shear_factor) != specimen.ecm_shear_factor:
+            raise ValueError(f"bundle_surrogate: ecm_shear_factor = {ecm_shear_factor!r} but the specimen's ECM "
+                             f"has {specimen.ecm_shear_factor!r}")
+        factor = specimen.ecm_shear_factor
     elif isinstance(specimen, BundleMesh):
         section = load_synthetic_section() if section is None else section
         ids = specimen.fibre_ids.tolist()
         areas = specimen.fibre_area_um2
         L0 = specimen.length_um
+        ecm_area = specimen.ecm_area_um2
+        factor = 1.0 if ecm_shear_factor is None else ecm_shear_factor
     else:
         raise TypeError(f"bundle_surrogate: expected a BundleSpecimen or BundleMesh, got {type(specimen).__name__}")
     L0 = L0 if L0_um is None else L0_um
     params, set_of = parameter_sets(section)
     areas = np.asarray(areas, float)
-    total = float(areas.sum())
+    fibres = float(areas.sum())
+    total = fibres + float(ecm_area)                 # the FE's total area (fibres + ECM)
+    ecm = {"ecm_area_fraction": float(ecm_area) / total, "ecm_shear_factor": factor}
     if per == "fibre":
         units = [params[set_of[f]] for f in ids]
-        return HillBundle(units, areas / total, names=[str(f) for f in ids], L0_um=L0, area_um2=total)
+        return HillBundle(units, areas / fibres, names=[str(f) for f in ids], L0_um=L0, area_um2=total, **ecm)
     if per == "type":
         a = np.zeros(len(params))
         for f, ar in zip(ids, areas):
@@ -324,5 +352,5 @@ def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", 
         keep = np.flatnonzero(a > 0)
         base = [params[k].name for k in keep]
         names = [f"{n}{i}" if base.count(n) > 1 else n for i, n in zip(keep, base)]
-        return HillBundle([params[k] for k in keep], a[keep] / total, names=names, L0_um=L0, area_um2=total)
+        return HillBundle([params[k] for k in keep], a[keep] / fibres, names=names, L0_um=L0, area_um2=total, **ecm)
     raise ValueError(f"bundle_surrogate: per = {per!r}, expected 'fibre' or 'type'")

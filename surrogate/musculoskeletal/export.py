@@ -190,7 +190,7 @@ def fit_tool_model(muscle_model: str, bundle: HillBundle, *, name: str = "bundle
     ``Millard2012EquilibriumMuscle`` or MuJoCo's ``muscle``) to ``bundle``'s steady curves (see
     the module docstring). Millard's curves are OpenSim's splines: its fit needs ``opensim``."""
     grid = grid or FitGrid.for_bundle(bundle)
-    P0 = float(bundle.phi @ bundle.P[:, 0])
+    P0 = bundle.P0_param_kPa                       # per total area (fibres and any ECM), as area_m2
     targets = {n: surrogate_steady_stress(bundle, *s) / P0 for n, s in grid.states().items()}
     P_iso = float(surrogate_steady_stress(bundle, 1.0, 1.0, 0.0))
     L0 = bundle.L0_um * 1e-6 if L0_m is None else float(L0_m)
@@ -468,7 +468,7 @@ def export_musculoskeletal(bundle: HillBundle, out_dir, *, per_unit: bool = Fals
     """Fit every tool model and write ``opensim/bundle_<model>.osim`` and ``mujoco/bundle.xml``.
 
     With ``per_unit`` the files also hold one muscle per unit (named by the unit, its area
-    its fraction of the bundle's), in parallel. Millard2012EquilibriumMuscle is written where
+    its share of the bundle's total area; a bundle's ECM is in the bundle muscle only), in parallel. Millard2012EquilibriumMuscle is written where
     ``opensim`` imports (its curves are fitted through OpenSim's objects). Returns
     ``{"fits": [...], "files": [...], "skipped": [reasons]}``.
     """
@@ -477,7 +477,7 @@ def export_musculoskeletal(bundle: HillBundle, out_dir, *, per_unit: bool = Fals
     parts = [("bundle", bundle, area)]
     if per_unit:
         parts += [(n, HillBundle([u], [1.0], names=[n], L0_um=bundle.L0_um, matrix=bundle.matrix), area * phi)
-                  for n, u, phi in zip(bundle.names, bundle.units, bundle.phi)]
+                  for n, u, phi in zip(bundle.names, bundle.units, bundle.phi_total)]
     fits, files, skipped = [], [], []
     import importlib.util
     have_opensim = importlib.util.find_spec("opensim") is not None

@@ -81,7 +81,7 @@ class HillBundle:
     >>> ps = load_parameter_set()
     >>> hb = HillBundle.from_types(ps, {"fast": 0.5, "slow": 0.5})
     >>> he = hb.replace(ecm_area_fraction=0.1, matrix=ps.matrix)
-    >>> round(he.isometric_stress() / hb.isometric_stress(), 12), he.phi.sum(), he.phi_total.sum()
+    >>> round(he.isometric_stress() / hb.isometric_stress(), 12), float(he.phi.sum()), float(he.phi_total.sum())
     (0.9, 1.0, 0.9)
     """
 

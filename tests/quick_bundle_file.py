@@ -11,10 +11,11 @@ PS = load_parameter_set()
 AREAS_UM2 = {"fast": 12752.3, "slow": 13765.0}
 
 
-def write_quick_run_files(out: Path) -> Path:
+def write_quick_run_files(out: Path, ecm_area_fraction: float = 0.0, ecm_shear_factor: float = 1.0) -> Path:
     """``out/surrogate_bundle.toml`` as the pipeline writes it (workflows.analysis.export_surrogate),
     without the FE: the input fibre types at the synthetic section's area fractions, calibrated with
-    the shipped quick run's chosen bundle factors (data/reference/calibration.csv)."""
+    the shipped quick run's chosen bundle factors (data/reference/calibration.csv); optionally
+    beside an ECM (a section with ``gaps = "ecm"``; ``area_um2`` then the total area)."""
     from homogenize.calibrate import CalibrationResult, calibrated_model
     from surrogate.bundle import HillBundle
     from workflows.analysis import export_surrogate
@@ -22,7 +23,8 @@ def write_quick_run_files(out: Path) -> Path:
     chosen = cal[(cal.level == "bundle") & (cal.chosen == 1)]
     total = sum(AREAS_UM2.values())
     base = HillBundle.from_types(PS, {t: a / total for t, a in AREAS_UM2.items()},
-                                 area_um2=total).with_matrix(PS.matrix)
+                                 area_um2=total / (1.0 - ecm_area_fraction), ecm_area_fraction=ecm_area_fraction,
+                                 ecm_shear_factor=ecm_shear_factor).with_matrix(PS.matrix)
     names = tuple(chosen.parameter)
     assert names == ("vmax_scale[fast]", "vmax_scale[slow]")
     values = tuple(chosen.value)

@@ -308,14 +308,20 @@ def bundle_surrogate(specimen: BundleSpecimen | BundleMesh, per: str = "fibre", 
 
     Examples
     --------
-    >>> from fullfem.mesh.section import section_from_labels
-    >>> import numpy as np
-    >>> lab = np.zeros((12, 23), np.int32); lab[1:11, 1:11] = 1; lab[1:11, 12:22] = 2
-    >>> sec = section_from_labels(lab, 5.0, {1: "fast", 2: "slow"})
-    >>> bm = bundle_mesh(sec, mesh_pixel_um=5.0, n_axial=2, length_um=100.0)
-    >>> hb = bundle_surrogate(bm, section=sec)
-    >>> round(hb.ecm_area_fraction, 6), round(hb.area_um2 * (1 - hb.ecm_area_fraction), 1)
-    (0.047619, 5000.0)
+    Four 10 um square fibres with 2.5 um lines between them (ECM):
+
+    >>> import io
+    >>> from fullfem.mesh.section import load_section
+    >>> from surrogate import load_parameter_set
+    >>> lab = np.zeros((11, 11), int)
+    >>> for i, (r, c) in enumerate([(1, 1), (1, 6), (6, 1), (6, 6)]):
+    ...     lab[r:r + 4, c:c + 4] = i + 1
+    >>> table = io.StringIO("fibre_id,fibre_type\\n1,slow\\n2,fast\\n3,slow\\n4,fast\\n")
+    >>> sec = load_section(lab, table, 2.5, load_parameter_set())
+    >>> bm = bundle_mesh(sec, mesh_pixel_um=2.5, n_axial=2, length_um=20.0)
+    >>> hb = bundle_surrogate(bm, per="type", section=sec)
+    >>> round(hb.ecm_area_fraction, 4), hb.area_um2 == bm.area_um2, hb.phi.tolist()
+    (0.1688, True, [0.5, 0.5])
     """
     if isinstance(specimen, BundleSpecimen):
         section = specimen.section

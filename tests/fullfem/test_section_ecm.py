@@ -187,3 +187,28 @@ def test_compliant_ecm_gets_its_own_material():
     assert len(bundle_specimen(s, mesh_pixel_um=2.5, n_axial=1, length_um=10.0).problem.materials) == 1
     with pytest.raises(ValueError, match="ecm_shear_factor = -1"):
         bundle_specimen(s, mesh_pixel_um=2.5, n_axial=1, length_um=10.0, ecm_shear_factor=-1.0)
+
+
+def test_fe_bundle_with_ecm_against_the_1d_model_over_the_same_area():
+    """Free grips (homogeneous deformation): the FE bundle's stress per total area (fibres + ECM) is
+    the 1D multi-Hill model with the matrix in parallel and the ECM's share, to the bonded bundle's
+    tolerances (tests/fullfem/test_bundle_verification.py: isometric 1e-9, clamp velocity 5e-3);
+    the 1D model over the fibres' area only misses by the ECM area fraction."""
+    from homogenize.extract import window_velocity
+    from fullfem.specimen.bundle import bundle_surrogate
+    lab = grid(n=2, size=4, line=1)
+    s = load_section(lab, table_of(range(1, 5)), 2.5, PARAMS)
+    sp = bundle_specimen(s, mesh_pixel_um=2.5, n_axial=2, length_um=20.0, grips="free", ecm_shear_factor=0.5)
+    one_d = bundle_surrogate(sp, per="type").with_matrix(PARAMS.matrix)
+    phi_e = sp.ecm_area_fraction
+    assert phi_e == pytest.approx(13 / 77) and one_d.ecm_area_fraction == pytest.approx(phi_e, rel=1e-12)
+    assert one_d.area_um2 == pytest.approx(sp.area_um2, rel=1e-12) and one_d.ecm_shear_factor == 0.5
+    P = sp.isometric_state()
+    assert P == pytest.approx(one_d.isometric_stress(), rel=1e-9)
+    old = one_d.replace(ecm_area_fraction=0.0, area_um2=float(sp.fibre_area_um2.sum()))    # per fibre area
+    assert P / old.isometric_stress() - 1 == pytest.approx(-phi_e, abs=1e-9)
+    v3 = window_velocity(sp.load_clamp(0.3, duration_s=0.05), 0.02, 0.05)
+    v1 = window_velocity(one_d.load_clamp(0.3, duration_s=0.05, dt_s=1e-4), 0.02, 0.05)
+    assert v3 == pytest.approx(v1, rel=5e-3)
+    with pytest.raises(ValueError, match=r"ecm_shear_factor = 1.0 but the specimen's ECM has 0.5"):
+        bundle_surrogate(sp, ecm_shear_factor=1.0)

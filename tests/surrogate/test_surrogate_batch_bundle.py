@@ -25,6 +25,18 @@ def bundle_file(tmp_path_factory):
     return write_quick_run_files(tmp_path_factory.mktemp("run") / "results")
 
 
+@pytest.fixture(scope="module", params=["bonded", "ecm"])
+def any_bundle_file(request, tmp_path_factory):
+    """The calibrated surrogate's file of a bonded section and of one with 15 % ECM (shear x0.5)."""
+    if request.param == "bonded":
+        return request.getfixturevalue("bundle_file")
+    f = write_quick_run_files(tmp_path_factory.mktemp("run_ecm") / "results", ecm_area_fraction=0.15,
+                              ecm_shear_factor=0.5)
+    hb = load_bundle_model(f).multi_hill
+    assert (hb.ecm_area_fraction, hb.ecm_shear_factor) == (0.15, 0.5)     # the written surrogate keeps the ECM
+    return f
+
+
 def clamp_lengths(m: MuscleBatch, loads, n_steps: int, activation=1.0):
     """Length traces (n_steps + 1, B) of load clamps of every bundle of ``m`` from the isometric state."""
     lm = m.isometric_lambda_m(activation)
@@ -52,11 +64,11 @@ def test_file_gives_the_calibrated_bundle_with_the_matrix(bundle_file):
     assert m.default_activation.tolist() == [1.0, 1.0]
 
 
-def test_bundle_file_batch_reproduces_load_clamps(bundle_file):
+def test_bundle_file_batch_reproduces_load_clamps(any_bundle_file):
     """Each load a bundle of one batch: lengths and window velocities equal HillBundle.load_clamp's."""
-    hb = load_bundle_model(bundle_file).multi_hill
+    hb = load_bundle_model(any_bundle_file).multi_hill
     loads = np.array([0.1, 0.3, 0.6])
-    m = MuscleBatch.from_bundle_file(bundle_file, fractions=np.tile(hb.phi, (loads.size, 1)))
+    m = MuscleBatch.from_bundle_file(any_bundle_file, fractions=np.tile(hb.phi, (loads.size, 1)))
     L = clamp_lengths(m, loads, 500)
     V = window_velocity(L)
     for i, p in enumerate(loads):
@@ -68,9 +80,9 @@ def test_bundle_file_batch_reproduces_load_clamps(bundle_file):
     assert np.all(V_free / V - 1 > 5e-3)
 
 
-def test_bundle_file_batch_reproduces_isovelocity_stress(bundle_file):
-    hb = load_bundle_model(bundle_file).multi_hill
-    m = MuscleBatch.from_bundle_file(bundle_file)
+def test_bundle_file_batch_reproduces_isovelocity_stress(any_bundle_file):
+    hb = load_bundle_model(any_bundle_file).multi_hill
+    m = MuscleBatch.from_bundle_file(any_bundle_file)
     df = hb.isovelocity(0.2, duration_s=0.02, dt_s=DT)
     lm = m.isometric_lambda_m()
     for L, s_ref in zip(df.length_L0.to_numpy()[1:], df.stress_kPa.to_numpy()[1:]):

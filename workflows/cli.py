@@ -61,7 +61,9 @@ complete table of finite numbers); a damaged case is recomputed, with one warnin
 naming it and why, and counted in the summary line and in manifest.json (fe_cases.damaged).
 A case written before checksums is reused once its CSV reads as complete (one warning
 line) and its checksum is recorded. --verify DIR checks a run folder without running
-anything: exit 0 when every file matches, else one line per damaged or missing file, exit 1.
+anything (its outputs, its FE cases and the input files the manifest records: parameters,
+config, section image, fibre table, stain image): exit 0 when every file matches, else one
+line per damaged or missing file, exit 1.
 
 exit status: 0 ok, 1 some FE cases failed (named; rerun to retry them) or --verify found
 damage, 2 bad input, 130 interrupted (Ctrl-C; finished FE cases are kept, a rerun resumes).

@@ -7,7 +7,10 @@ number, at least one row). Anything else is damage (:class:`CaseDamaged`, with t
 
 ``manifest.json`` records ``outputs``: the sha256 of every file of the run folder but
 ``cases/`` (checked through the case JSONs), ``vtu/`` (FE fields), nested run folders and
-the manifest itself. :func:`verify_run` checks both (``python -m workflows.pipeline --verify DIR``).
+the manifest itself, and ``inputs``: the path and sha256 of every input file of the run as
+used (parameter file, config file, section image, fibre table, stain image).
+:func:`verify_run` checks all three (``python -m workflows.pipeline --verify DIR``): a changed
+or missing input is a problem line naming it, as a damaged output is.
 
 This module imports no FE code (the standard library; numpy and pandas only to parse a
 trace), so a verification takes a second, not a numba compile.
@@ -210,12 +213,42 @@ def _manifest_case_problems(run_dir: Path, listed: dict, reported: dict) -> list
     return out
 
 
+def _input_problems(inputs) -> list[str]:
+    """Input files the manifest records (``inputs``: name -> ``{"path", "sha256"}``) that are
+    gone or differ from their recorded sha256.
+
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "labels.png"
+    >>> _ = p.write_bytes(b"abc")
+    >>> rec = {"section_image": {"path": str(p), "sha256": file_sha256(p)}}
+    >>> _input_problems(rec)
+    []
+    >>> _ = p.write_bytes(b"abd")
+    >>> _input_problems(rec)[0].startswith("damaged: input section_image ")
+    True
+    """
+    out = []
+    if not isinstance(inputs, dict):
+        return [f"damaged: {MANIFEST} 'inputs' is not a table"]
+    for name, rec in sorted(inputs.items()):
+        if not (isinstance(rec, dict) and isinstance(rec.get("path"), str) and isinstance(rec.get("sha256"), str)):
+            out.append(f"damaged: {MANIFEST} 'inputs.{name}' has no path and sha256")
+            continue
+        p = Path(rec["path"])
+        if not p.is_file():
+            out.append(f"missing: input {name} {p} (moved or deleted since the run)")
+        elif file_sha256(p) != rec["sha256"]:
+            out.append(f"damaged: input {name} {p} does not match its sha256 in {MANIFEST} (changed since the run)")
+    return out
+
+
 def verify_run(run_dir) -> tuple[list[str], list[str]]:
     """Check a run folder against its manifest and its cases: ``(problem lines, note lines)``.
 
     One problem line per damaged or missing file: an output the manifest lists (``outputs``),
-    a case it lists (``case_sha256``), or any case in ``cases/`` (:func:`verify_cases`). No
-    problem lines: every file matches.
+    an input file it records (``inputs``, e.g. the section image), a case it lists
+    (``case_sha256``), or any case in ``cases/`` (:func:`verify_cases`). No problem lines:
+    every file matches.
     """
     run_dir = Path(run_dir)
     path = run_dir / MANIFEST
@@ -241,7 +274,10 @@ def verify_run(run_dir) -> tuple[list[str], list[str]]:
     reported, n, legacy = verify_cases(run_dir)
     problems += [f"damaged: cases/{stem}: {why}" for stem, why in reported.items()]
     problems += _manifest_case_problems(run_dir, man.get("case_sha256") or {}, reported)
-    notes = [f"{len(outputs)} output file(s) and {n} FE case(s) checked"]
+    inputs = man.get("inputs", {})
+    problems += _input_problems(inputs)
+    notes = [f"{len(outputs)} output file(s), {len(inputs) if isinstance(inputs, dict) else 0} input file(s) "
+             f"and {n} FE case(s) checked"]
     if legacy:
         notes.append(f"{legacy} case(s) have no checksum (written before checksums): their traces "
                      f"read as complete, finite tables; a rerun records their checksums")

@@ -205,3 +205,28 @@ def test_outputs_leave_out_cases_vtu_hidden_files_and_nested_run_folders(tmp_pat
         (tmp_path / f).write_text(f)
     assert list(output_checksums(tmp_path)) == ["figures/a.png", "fv_points.csv", "notes/readme.txt",
                                                 "opensim/b.osim"]
+
+
+def test_verify_checks_the_section_inputs_the_manifest_records(tmp_path):
+    from workflows.integrity import write_manifest_file
+    run, inp = tmp_path / "run", tmp_path / "inputs"
+    run.mkdir()
+    inp.mkdir()
+    (run / "fv_points.csv").write_text("a\n1\n")
+    files = {"section_image": inp / "labels.png", "section_table": inp / "fibres.csv",
+             "section_stain_image": inp / "mhc1.png"}
+    for p in files.values():
+        p.write_bytes(p.name.encode() * 10)
+    write_manifest_file(run, {"inputs": {k: {"path": str(p), "sha256": file_sha256(p)} for k, p in files.items()}})
+    problems, notes = verify_run(run)
+    assert problems == [] and "3 input file(s)" in notes[0]
+    files["section_image"].write_bytes(b"another segmentation")              # the image changed since the run
+    files["section_table"].unlink()                                          # the table moved away
+    problems, _ = verify_run(run)
+    assert problems == [f"damaged: input section_image {files['section_image']} does not match its sha256 in "
+                        "manifest.json (changed since the run)",
+                        f"missing: input section_table {files['section_table']} (moved or deleted since the run)"]
+    man = json.loads((run / "manifest.json").read_text())
+    man["inputs"]["section_stain_image"] = {"path": str(files["section_stain_image"])}
+    (run / "manifest.json").write_text(json.dumps(man))
+    assert "damaged: manifest.json 'inputs.section_stain_image' has no path and sha256" in verify_run(run)[0]

@@ -111,3 +111,24 @@ def test_the_worker_rebuilds_the_cleaned_stain_typed_section_from_the_case(tmp_p
     assert sp.fibre_ids.tolist() == sec.fibre_ids.tolist() == [6, 7, 10, 11]
     assert sp.fibre_type_of == dict(sec.fibre_types) and sp.ecm_elements.any()
     assert len(sp.problem.materials) == 2
+
+
+def test_the_1d_models_of_a_section_with_ecm_are_over_its_total_area(tmp_path):
+    """The run's multi-Hill bundle (every FE-against-1D comparison) and the surrogate it writes
+    carry the mesh's ECM share and the config's ECM shear factor (no FE)."""
+    from surrogate.export import load_bundle_model
+    from workflows.analysis import export_surrogate, surrogate_models
+    segmentation(tmp_path)
+    cfg = load_config("quick", write_cfg(tmp_path, "ecm_shear_factor = 0.5\n"))
+    ps = st.load_params(cfg)
+    bm, sec = st.validate_inputs(cfg, ps, fe=False)
+    hb = surrogate_models(cfg, ps, bm, sec)["bundle"]
+    assert 0.05 < bm.ecm_area_fraction < 0.3
+    assert hb.ecm_area_fraction == pytest.approx(bm.ecm_area_fraction, rel=1e-12) and hb.ecm_shear_factor == 0.5
+    assert hb.area_um2 == pytest.approx(bm.area_um2, rel=1e-12)
+    fibres = hb.replace(ecm_area_fraction=0.0)
+    assert hb.isometric_stress() == pytest.approx((1 - bm.ecm_area_fraction) * fibres.isometric_stress(), rel=1e-12)
+    out = tmp_path / "run"
+    out.mkdir()
+    written = load_bundle_model(export_surrogate(cfg, ps, hb, None, None, out)[1]).multi_hill
+    assert (written.ecm_area_fraction, written.ecm_shear_factor) == (hb.ecm_area_fraction, 0.5)

@@ -133,8 +133,8 @@ def write_bundle_file(path, params_file, fractions: Mapping[str, float], equival
     surrogate of the workflows). ``activation`` (one level per unit) is the units' default
     activation (:class:`HillBundle`'s; written only when given). ``ecm_area_fraction`` and
     ``ecm_shear_factor`` are the extracellular matrix of a section with ECM (:class:`HillBundle`'s;
-    written only when not 0 and 1; ``area_um2`` is then the total area, fibres and ECM; a file
-    without them has no ECM). The file is loaded back with :func:`load_bundle_model` before
+    written only with an ECM, and the factor only when not 1; ``area_um2`` is then the total
+    area, fibres and ECM; a file without them has no ECM). The file is loaded back with :func:`load_bundle_model` before
     returning.
 
     Examples
@@ -158,10 +158,10 @@ def write_bundle_file(path, params_file, fractions: Mapping[str, float], equival
         b["matrix_in_parallel"] = True
     if activation is not None:
         b["activation"] = [float(x) for x in activation]
-    if ecm_area_fraction != 0.0:
+    if ecm_area_fraction != 0.0:                  # without ECM a bonded section's file is as before
         b["ecm_area_fraction"] = float(ecm_area_fraction)
-    if ecm_shear_factor != 1.0:
-        b["ecm_shear_factor"] = float(ecm_shear_factor)
+        if ecm_shear_factor != 1.0:
+            b["ecm_shear_factor"] = float(ecm_shear_factor)
     lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
     lines += ["# Lumped multi-Hill bundle: units (fibre types of params_file) in parallel with",
               "# these area fractions; 'equivalent' is the single-Hill equivalent's type.",

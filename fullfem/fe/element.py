@@ -18,11 +18,8 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
-import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
 
 from surrogate.hill import ce_update
 
@@ -596,16 +593,36 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
                       fe, Ke, e0, lm_new, gp_out, status, theta, no_slots, no_data)
 
 
-_POOL: list = [None, 0]          # the thread pool of element_scatter_loop and its size
+# element_lanes' argument types, as Problem passes them: the type of the function pointer
+# element_scatter_loop's parallel loop calls it through (:func:`_colour_loop`)
+_F8 = (None, types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1])
+_I8 = (None, types.int64[::1], types.int64[:, ::1])
+_INT, _F, _B = types.int64, types.float64, types.boolean
+LANES_SIGNATURE = types.void(_F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _INT, _INT, _INT, _I8[1], _I8[1], _F8[2],
+                             _I8[1], _F8[2], _INT, _F8[2], _F8[1], _F8[2], _F, _B, _INT, _F8[2], _F8[3], _INT, _F8[2],
+                             _F8[3], _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1])
 _NO_KE = np.zeros((0, 24, 24))   # element_scatter_loop's element matrices go to data
 
 
-def _thread_pool(n: int) -> ThreadPoolExecutor:
-    if _POOL[1] < n:
-        if _POOL[0] is not None:
-            _POOL[0].shutdown(wait=True)
-        _POOL[0], _POOL[1] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="element_lanes"), n
-    return _POOL[0]
+@njit(types.void(types.FunctionType(LANES_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _I8[1],
+                 _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _F8[2], _F8[2], _F8[3], _I8[1], _F8[1],
+                 _INT, _INT, types.int32[:, :, ::1], _F8[1], _B, _F8[3]), parallel=True, cache=True)
+def _colour_loop(lanes_fn, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
+                 fib_par, n0, act, lm_old, dt, fe, lm_new, gp_out, status, theta, fib_mode, vol_mode, slot, data,
+                 want_K, no_Ke):
+    """The colours one after the other, the chunks of a colour in parallel (one task each): the
+    loop of :func:`element_scatter_loop`, which passes :func:`element_lanes` as ``lanes_fn``.
+
+    The kernel is called through a function pointer (``lanes_fn`` is typed by
+    :data:`LANES_SIGNATURE`), so its code is not linked into this loop: numba links a called
+    function's code into its caller, and LLVM optimised and emitted the kernel again in the
+    parallel loop's gufunc, the gufunc's wrapper and the loop (most of a cold start)."""
+    for g in range(colour_ptr.size - 1):
+        for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
+            c = colour_ptr[g] + j
+            lanes_fn(X, conn, u, dn_ref, chunk_ptr, chunks, c, c + 1, 0, mat_of, mat_law, mat_par, fib_of, fib_par,
+                     fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe, no_Ke, 0, lm_new, gp_out, status, theta,
+                     slot, data)
 
 
 def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
@@ -620,32 +637,17 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     for both.
 
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
-    ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel, in
-    ``numba.get_num_threads()`` threads that each take a contiguous run of them
-    (:func:`element_lanes`, which releases the GIL), the colours one after the other. Chunks of
-    one colour must never share a slot but that last one
-    (:func:`fullfem.fe.assembly.scatter_chunks`), so every other entry of data is summed in the
-    same order whatever the thread count.
-    fe, lm_new, gp_out, status, theta as in :func:`element_loop`.
-
-    Python threads rather than a numba ``prange``: a parallel loop links the kernel's code into
-    its gufunc, the gufunc's wrapper and the loop itself, and LLVM optimised and emitted it again
-    in each (``element_lanes`` four times over); a plain nogil
-    function links it once. A colour costs one round of thread hand-offs (tens of us).
+    ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
+    :func:`lane_width` elements at a time in element order: :func:`element_lanes`), the colours
+    one after the other (:func:`_colour_loop`). Chunks of one colour must never share a slot but
+    that last one (:func:`fullfem.fe.assembly.scatter_chunks`), so every other entry of data is
+    summed in the same order whatever the thread count.
+    fe, lm_new, gp_out, status, theta as in :func:`element_loop` (these, ``slot`` and ``data``
+    written in place: C-contiguous, of the types of :data:`LANES_SIGNATURE`; the inputs are
+    converted to them where they differ).
     """
-    args = (0, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe,
-            _NO_KE, 0, lm_new, gp_out, status, theta, slot, data)
-    n_threads = numba.get_num_threads()
-    for g in range(colour_ptr.size - 1):
-        a, n = int(colour_ptr[g]), int(colour_ptr[g + 1] - colour_ptr[g])
-        T = min(n_threads, n)
-        if T <= 1:
-            element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, a, a + n, *args)
-            continue
-        cuts = [a + n * t // T for t in range(T + 1)]
-        pool = _thread_pool(T - 1)
-        jobs = [pool.submit(element_lanes, X, conn, u, dn_ref, chunk_ptr, chunks, cuts[t], cuts[t + 1], *args)
-                for t in range(1, T)]
-        element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, cuts[0], cuts[1], *args)
-        for j in jobs:
-            j.result()
+    f8, i8 = (lambda a: np.ascontiguousarray(a, np.float64)), (lambda a: np.ascontiguousarray(a, np.int64))
+    # inputs in the signature's types (no copies when they have them already, as Problem's do)
+    _colour_loop(element_lanes, f8(X), i8(conn), f8(u), f8(dn_ref), i8(chunk_ptr), i8(chunks), i8(colour_ptr),
+                 i8(mat_of), i8(mat_law), f8(mat_par), i8(fib_of), f8(fib_par), f8(n0), f8(act), f8(lm_old), float(dt),
+                 fe, lm_new, gp_out, status, theta, int(fib_mode), int(vol_mode), slot, data, bool(want_K), _NO_KE)

@@ -21,7 +21,9 @@ on the next run.
 Executors: :func:`run_cases` with ``workers=0`` runs in this process (serial,
 for debugging); otherwise on a dask.distributed cluster: a new ``LocalCluster``
 (processes, one thread each; the workers inherit ``NUMBA_CACHE_DIR`` so they
-share compiled kernels) or an existing scheduler (``scheduler=ADDRESS``). The
+share compiled kernels: this process compiles the FE kernels into it before it hands out
+cases, and every process warms them under the cache's lock, :mod:`fullfem.fe.warmup`, so
+they are compiled once) or an existing scheduler (``scheduler=ADDRESS``). The
 workers return results to this process, which writes the files as the cases
 finish (workers need no access to the run folder, except for VTU output).
 """
@@ -248,11 +250,24 @@ def peak_rss_mib() -> float:
     return r / 1024.0 if sys.platform != "darwin" else r / 2 ** 20
 
 
+_WARM = []          # this process has compiled or loaded the FE kernels
+
+
+def _warm_fe_kernels() -> None:
+    """Once per process, before its first case: the FE kernels compiled into the shared numba
+    cache or loaded from it, under its lock (:func:`fullfem.fe.warmup.compile_fe_kernels`), so
+    processes sharing the cache compile them once, not each at the same time."""
+    if not _WARM:
+        from fullfem.fe.warmup import compile_fe_kernels
+        _WARM.append(compile_fe_kernels())
+
+
 def execute_case(case: FECase) -> dict:
     """Run one case (in a worker or in this process). Never raises: returns a dict with
     ``ok``, ``frame`` (DataFrame) / ``error``, ``attrs``, ``wall_s`` and ``peak_rss_mib``
     (the case's own peak where the OS can reset the mark, else the process's)."""
     setup_env()
+    _warm_fe_kernels()
     _reset_peak_rss()
     t0 = time.perf_counter()
     try:
@@ -553,6 +568,10 @@ def run_cases(cases: list[FECase], store: CaseStore, *, workers: int | None = No
             from dask.distributed import as_completed
             own = client is None
             cl = make_client(workers, scheduler) if own else client
+            if own and not scheduler:
+                # this machine's workers find the FE kernels in the numba cache this process fills
+                # while they start (they wait on its lock): one compilation, not one per worker
+                _warm_fe_kernels()
             try:
                 futs = {cl.submit(execute_case, c, key=f"case-{case_name(c)}", pure=False): c for c in todo}
                 for fut in as_completed(futs):

@@ -639,7 +639,8 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     Chunk c holds the elements ``chunk_ptr[c]:chunk_ptr[c + 1]``; the chunks
     ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
     :func:`lane_width` elements at a time in element order: :func:`element_lanes`), the colours
-    one after the other (:func:`_colour_loop`). Chunks of one colour must never share a slot but
+    one after the other (a parallel loop that calls :func:`element_lanes` through a function
+    pointer, so the kernel is compiled once, not again inside the loop). Chunks of one colour must never share a slot but
     that last one (:func:`fullfem.fe.assembly.scatter_chunks`), so every other entry of data is
     summed in the same order whatever the thread count.
     fe, lm_new, gp_out, status, theta as in :func:`element_loop` (these, ``slot`` and ``data``

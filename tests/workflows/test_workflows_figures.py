@@ -51,7 +51,8 @@ def inputs():
             traces[(lev, m)] = [(p, _trace(p, v, ids)) for p, v in zip(sel.load_fraction, sel.velocity_L0_per_s)]
             P_iso[(lev, m)] = HILL[lev][0]
     models = {lev: None for lev in LEVELS}
-    models["bundle"] = SimpleNamespace(names=("fast", "slow"), phi=np.array([0.48, 0.52]))
+    models["bundle"] = SimpleNamespace(names=("fast", "slow"), phi=np.array([0.48, 0.52]),
+                                        ecm_area_fraction=0.0)
     sl = pd.DataFrame({"level": ["fibre_fast"] * 2, "model": ["fe"] * 2, "dL_fraction": [0.09, 0.11],
                        "recovery_time_s": [0.01, 0.02]})
     slack_fit = [{"level": "fibre_fast", "model": "fe", "V0_L0_per_s": 2.0, "SE_extension_L0": 0.07}]

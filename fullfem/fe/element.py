@@ -181,10 +181,280 @@ def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_p
         lf[w] = l_
 
 
+# The kernel's compiled functions call one another through function pointers typed by these
+# signatures (C-contiguous arrays, int64, float64, bool), so each is compiled once, on its own:
+# numba links a called function's code into its caller, and LLVM optimised and emitted it again
+# there (element_lanes was compiled a second time inside the parallel loop's gufunc, its wrapper
+# and the loop); in one function LLVM's loop passes and its code generator (loop strength
+# reduction) took most of a cold start, superlinear in the function's size.
+_F8 = (None, types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1], types.float64[:, :, :, ::1],
+       types.float64[:, :, :, :, ::1])
+_I8 = (None, types.int64[::1], types.int64[:, ::1])
+_INT, _F, _B = types.int64, types.float64, types.boolean
+# gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
+#   lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh, fe, G)
+POINT_SIGNATURE = types.void(_INT, _I8[1], _INT, _INT, _B, _INT, _INT, _I8[1], _I8[1], _F8[2], _I8[1], _F8[2],
+                             _F8[1], _F8[2], _F, _F8[2], _F8[3], _F8[4], _F8[3], _F8[3], _F8[2], _F8[3], _F8[4],
+                             _F8[3], _F8[4], _F8[2], _F8[2], _F8[2], _F8[2], _I8[1], _F8[1], _F8[2], _F8[1], _F8[2],
+                             _F8[2], _F8[2])
+# gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st)
+KINEMATICS_SIGNATURE = types.void(_INT, _INT, _F8[3], _F8[3], _F8[3], _F8[3], _F8[3], _F8[2], _F8[4], _F8[4], _F8[2],
+                                  _I8[1])
+# gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s)
+TANGENT_SIGNATURE = types.void(_INT, _INT, _B, _F8[4], _F8[3], _F8[2], _F8[3], _F8[4], _F8[4], _F8[5], _F8[5],
+                               _F8[3], _F8[4], _F8[2], _F8[2], _F8[2])
+
+
+@njit(KINEMATICS_SIGNATURE, nogil=True, cache=True)
+def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
+    """Gauss point ``q`` of the lanes of :func:`element_lanes`, pass 1: the Jacobian's
+    determinant (the point's weight, into wq[q]), the spatial shape gradients dN[q], F (Fw[q]) and
+    det F (s[2]), the element volumes V (s[0]) and v (s[1]) summed; st[w] = 1 where det F <= 0."""
+    V, v, detF = s[0], s[1], s[2]
+    for i in range(3):
+        for j in range(3):
+            for w in range(W):
+                jac[i, j, w] = 0.0
+            for a in range(8):
+                d = dn_ref[q, a, j]
+                for w in range(W):
+                    jac[i, j, w] += xe[a, i, w] * d
+    _inv3_lanes(jac, ijac, wq[q])
+    for a in range(8):
+        d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
+        for J in range(3):
+            for w in range(W):
+                dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
+    for i in range(3):
+        for J in range(3):
+            for w in range(W):
+                Fw[q, i, J, w] = 1.0 if i == J else 0.0
+            for a in range(8):
+                for w in range(W):
+                    Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
+    _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
+    for w in range(W):
+        if detF[w] <= 0.0:
+            st[w] = 1
+        V[w] += wq[q, w]
+        v[w] += wq[q, w] * detF[w]
+
+
+@njit(POINT_SIGNATURE, nogil=True, cache=True)
+def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
+                      lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
+                      fe, G):
+    """Gauss point ``q`` of the lanes of :func:`element_lanes` (its work arrays, ``s`` its lane
+    scalars): F's inverse and invariants, the point functions (the shipped model's lane by lane
+    without dispatch, any other per lane), the CE update, gp_out,
+    dI/dF (into D), the first Piola stress (into P) and its share of the element forces fe and of
+    G = dv_e/du_e. ``shipped``: every lane has the SPEC matrix, mean dilatation and the full
+    fibre stretch."""
+    detF, dU, I1, I2, I4, pf, lf = s[2], s[4], s[6], s[7], s[8], s[9], s[10]
+    a1, a2 = s[12], s[13]              # SPEC matrix parameters of the lanes (the shipped-model path)
+    Fq = Fw[q]
+    _inv3_lanes(Fq, Fi, detF)
+    for w in range(W):
+        I1[w] = 0.0
+        I4[w] = 0.0
+    if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
+    else:
+        for w in range(W):
+            I2[w] = 0.0
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                    C[i, J, w] = (Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w]
+                                   + Fq[2, i, w] * Fq[2, J, w])
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    I2[w] += C[i, J, w] * C[i, J, w]
+        for w in range(W):
+            I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
+    for i in range(3):
+        for w in range(W):
+            fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
+            I4[w] += fn[i, w] * fn[i, w]
+    # point functions: the shipped model's lane by lane without dispatch, any other per lane
+    if shipped:
+        _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
+                               lm_new, st, g, H, pf, lf)
+    for w in range(0 if shipped else W):
+        e = es[min(w, nl - 1)]
+        mi = mat_of[e]
+        law = mat_law[mi]
+        g1[:] = 0.0
+        H1[:, :] = 0.0
+        gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
+        if vol_mode == 0:
+            g1[2] += dU[w]
+        else:
+            _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
+            g1[2] += dUq
+            H1[2, 2] += d2Uq
+        f = fib_of[e]
+        p = 0.0
+        l_ = 1.0
+        if f >= 0:
+            fp = fib_par[f]
+            l_ = (fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1
+                  else fibre_stretch_full(I4[w], sg, sh))
+            lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
+            if it < 0 and st[w] == 0:
+                st[w] = 2
+            if w < nl and st[w] != 1:
+                lm_new[e, q] = lmn
+            if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
+                g1[3] += p * sg[3]
+                H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
+            else:
+                for a in range(4):
+                    g1[a] += p * sg[a]
+                    for b in range(4):
+                        H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
+        elif w < nl and st[w] != 1:
+            lm_new[e, q] = lm_old[e, q]
+        pf[w] = p
+        lf[w] = l_
+        for a in range(4):
+            g[a, w] = g1[a]
+            for b in range(4):
+                H[a, b, w] = H1[a, b]
+    for w in range(nl):
+        if st[w] != 1:
+            e = es[w]
+            gp_out[e, q, 0] = detF[w]
+            gp_out[e, q, 1] = lf[w]
+            gp_out[e, q, 2] = pf[w]
+    # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
+    # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
+    # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
+    # so the results are the general path's bit for bit)
+    wqq = wq[q]                    # P: the first Piola stress P = sum_a g_a dI_a/dF
+    for i in range(3):
+        for J in range(3):
+            if shipped:
+                for w in range(W):
+                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                    P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
+            else:
+                for w in range(W):
+                    fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
+                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                    D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
+                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                    P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w]
+                                  + g[2, w] * D[2, i, J, w]
+                                  + g[3, w] * D[3, i, J, w])
+    for a in range(8):
+        for i in range(3):
+            r = 3 * a + i
+            for w in range(W):
+                d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
+                fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
+                G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
+
+
+@njit(TANGENT_SIGNATURE, nogil=True, cache=True)
+def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s):
+    """Gauss point ``q``'s share of the element matrices Ke (upper block triangle) of the lanes
+    of :func:`element_lanes`, from what :func:`gauss_point_lanes` left in D, g, H (and C, I1 for
+    laws other than the shipped one): the material tangent A (9 x 9, its 45 entries with
+    3 i + J <= 3 k + L, the rest mirrored), then B^T A B."""
+    Fq = Fw[q]
+    detF, I1, ij = s[2], s[6], s[11]
+    wqq = wq[q]
+    # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
+    if shipped:
+        for i in range(3):
+            for J in range(3):
+                for w in range(W):
+                    E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
+                    E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
+                    E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
+    else:
+        for b in range(4):
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
+                                         + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
+    for w in range(W):
+        ij[w] = 1.0 / detF[w]
+    # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
+    # with 3 i + J <= 3 k + L are computed, the other 36 copied
+    for iJ in range(9):
+        i, J = iJ // 3, iJ % 3
+        for kL in range(iJ, 9):
+            k, L = kL // 3, kL % 3
+            if shipped:
+                for w in range(W):
+                    A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
+                                        + E[3, i, J, w] * D[3, k, L, w]
+                                        + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                             - D[2, i, L, w] * D[2, k, J, w]))
+                if i == k:
+                    for w in range(W):
+                        A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                    if J == L:
+                        for w in range(W):
+                            A[i, J, k, L, w] += 2.0 * g[0, w]
+                if kL != iJ:
+                    for w in range(W):
+                        A[k, L, i, J, w] = A[i, J, k, L, w]
+                continue
+            for w in range(W):
+                A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
+                                    + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
+                                    + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                         - D[2, i, L, w] * D[2, k, J, w])
+                                    + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
+                                                       - Fq[i, L, w] * Fq[k, J, w]))
+            if J == L:
+                for w in range(W):
+                    A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w]
+                                                         + Fq[i, 1, w] * Fq[k, 1, w]
+                                                         + Fq[i, 2, w] * Fq[k, 2, w])
+            if i == k:
+                for w in range(W):
+                    A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
+                if J == L:
+                    for w in range(W):
+                        A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
+            if kL != iJ:
+                for w in range(W):
+                    A[k, L, i, J, w] = A[i, J, k, L, w]
+    for a in range(8):
+        for i in range(3):
+            for k in range(3):
+                for L in range(3):
+                    for w in range(W):
+                        T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w]
+                                                     + dN[q, a, 1, w] * A[i, 1, k, L, w]
+                                                     + dN[q, a, 2, w] * A[i, 2, k, L, w])
+    for a in range(8):
+        for b in range(a, 8):
+            for i in range(3):
+                for k in range(3):
+                    for w in range(W):
+                        Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
+                                                        + T[a, i, k, 1, w] * dN[q, b, 1, w]
+                                                        + T[a, i, k, 2, w] * dN[q, b, 2, w])
+
+
 @njit(nogil=True, cache=True)
 def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, mat_law, mat_par, fib_of, fib_par,
                   fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out,
-                  theta_out, slot, data):
+                  theta_out, slot, data, kinematics_fn, point_fn, tangent_fn):
     """The elements of the chunks ``chunks[c0:c1]`` (chunk c: elements ``chunk_ptr[c]:chunk_ptr[c + 1]``),
     chunk after chunk, W elements at once in element order (W = ``lanes``, or if 0
     :func:`lane_width` of the chunk: the lanes of its work arrays, :func:`lane_scratch`; padding
@@ -193,11 +463,14 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
     where ``slot`` has rows, added straight into ``data[slot[e, r, c]]`` (the caller keeps chunks
     that share a slot out of concurrent calls); the GIL is released. Arguments as in
     :func:`element_loop`, :func:`element_scatter_loop` and :func:`element_one` (``fib_mode``
-    applies where ``fib_of[e] >= 0``).
+    applies where ``fib_of[e] >= 0``); ``kinematics_fn``, ``point_fn``, ``tangent_fn``:
+    :func:`gauss_kinematics_lanes`, :func:`gauss_point_lanes` and :func:`gauss_tangent_lanes`,
+    called through function pointers (:data:`KINEMATICS_SIGNATURE`, :data:`POINT_SIGNATURE`,
+    :data:`TANGENT_SIGNATURE`).
 
-    The chunk loop lives in this one function, which every caller calls (no other compiled
-    function links this code): numba links a called function's code into its caller, and LLVM
-    optimises and emits it again there, which was most of a cold start."""
+    Every caller calls this one compiled function through a function pointer
+    (:data:`LANES_SIGNATURE`), and it calls the Gauss-point work the same way: each is compiled
+    once, on its own (see the signatures' comment)."""
     for jc in range(c0, c1):
         ch = chunks[jc]
         n_ch = chunk_ptr[ch + 1] - chunk_ptr[ch]
@@ -230,35 +503,8 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
                 st[w] = 0
                 V[w] = 0.0
                 v[w] = 0.0
-            # pass 1: reference gradients, F, element volumes
-            for q in range(8):
-                for i in range(3):
-                    for j in range(3):
-                        for w in range(W):
-                            jac[i, j, w] = 0.0
-                        for a in range(8):
-                            d = dn_ref[q, a, j]
-                            for w in range(W):
-                                jac[i, j, w] += xe[a, i, w] * d
-                _inv3_lanes(jac, ijac, wq[q])
-                for a in range(8):
-                    d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
-                    for J in range(3):
-                        for w in range(W):
-                            dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
-                for i in range(3):
-                    for J in range(3):
-                        for w in range(W):
-                            Fw[q, i, J, w] = 1.0 if i == J else 0.0
-                        for a in range(8):
-                            for w in range(W):
-                                Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
-                _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
-                for w in range(W):
-                    if detF[w] <= 0.0:
-                        st[w] = 1
-                    V[w] += wq[q, w]
-                    v[w] += wq[q, w] * detF[w]
+            for q in range(8):      # pass 1: reference gradients, F, element volumes
+                kinematics_fn(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st)
             n_bad = 0
             for w in range(W):
                 theta[w] = v[w] / V[w]
@@ -294,196 +540,12 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
                     for c in range(r // 3 * 3, 24):
                         for w in range(W):
                             Ke[r, c, w] = 0.0
-            for q in range(8):
-                Fq = Fw[q]
-                _inv3_lanes(Fq, Fi, detF)
-                for w in range(W):
-                    I1[w] = 0.0
-                    I4[w] = 0.0
-                if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
-                    for i in range(3):
-                        for J in range(3):
-                            for w in range(W):
-                                I1[w] += Fq[i, J, w] * Fq[i, J, w]
-                else:
-                    for w in range(W):
-                        I2[w] = 0.0
-                    for i in range(3):
-                        for J in range(3):
-                            for w in range(W):
-                                I1[w] += Fq[i, J, w] * Fq[i, J, w]
-                                C[i, J, w] = (Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w]
-                                               + Fq[2, i, w] * Fq[2, J, w])
-                    for i in range(3):
-                        for J in range(3):
-                            for w in range(W):
-                                I2[w] += C[i, J, w] * C[i, J, w]
-                    for w in range(W):
-                        I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
-                for i in range(3):
-                    for w in range(W):
-                        fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
-                        I4[w] += fn[i, w] * fn[i, w]
-                # point functions: the shipped model's lane by lane without dispatch, any other per lane
-                if shipped:
-                    _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
-                                           lm_new, st, g, H, pf, lf)
-                for w in range(0 if shipped else W):
-                    e = es[min(w, nl - 1)]
-                    mi = mat_of[e]
-                    law = mat_law[mi]
-                    g1[:] = 0.0
-                    H1[:, :] = 0.0
-                    gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
-                    if vol_mode == 0:
-                        g1[2] += dU[w]
-                    else:
-                        _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
-                        g1[2] += dUq
-                        H1[2, 2] += d2Uq
-                    f = fib_of[e]
-                    p = 0.0
-                    l_ = 1.0
-                    if f >= 0:
-                        fp = fib_par[f]
-                        l_ = (fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1
-                              else fibre_stretch_full(I4[w], sg, sh))
-                        lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
-                        if it < 0 and st[w] == 0:
-                            st[w] = 2
-                        if w < nl and st[w] != 1:
-                            lm_new[e, q] = lmn
-                        if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
-                            g1[3] += p * sg[3]
-                            H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
-                        else:
-                            for a in range(4):
-                                g1[a] += p * sg[a]
-                                for b in range(4):
-                                    H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
-                    elif w < nl and st[w] != 1:
-                        lm_new[e, q] = lm_old[e, q]
-                    pf[w] = p
-                    lf[w] = l_
-                    for a in range(4):
-                        g[a, w] = g1[a]
-                        for b in range(4):
-                            H[a, b, w] = H1[a, b]
-                for w in range(nl):
-                    if st[w] != 1:
-                        e = es[w]
-                        gp_out[e, q, 0] = detF[w]
-                        gp_out[e, q, 1] = lf[w]
-                        gp_out[e, q, 2] = pf[w]
-                # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
-                # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
-                # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
-                # so the results are the general path's bit for bit)
-                wqq = wq[q]
-                P = ijac                       # the first Piola stress P = sum_a g_a dI_a/dF (ijac is free in pass 2)
-                for i in range(3):
-                    for J in range(3):
-                        if shipped:
-                            for w in range(W):
-                                D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                                D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                                D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                                P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
-                        else:
-                            for w in range(W):
-                                fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
-                                D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                                D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
-                                D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                                D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                                P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w]
-                                              + g[2, w] * D[2, i, J, w]
-                                              + g[3, w] * D[3, i, J, w])
-                for a in range(8):
-                    for i in range(3):
-                        r = 3 * a + i
-                        for w in range(W):
-                            d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
-                            fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
-                            G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
-                if not want_K:
-                    continue
-                # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
-                if shipped:
-                    for i in range(3):
-                        for J in range(3):
-                            for w in range(W):
-                                E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
-                                E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
-                                E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
-                else:
-                    for b in range(4):
-                        for i in range(3):
-                            for J in range(3):
-                                for w in range(W):
-                                    E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
-                                                     + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
-                for w in range(W):
-                    ij[w] = 1.0 / detF[w]
-                # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
-                # with 3 i + J <= 3 k + L are computed, the other 36 copied
-                for iJ in range(9):
-                    i, J = iJ // 3, iJ % 3
-                    for kL in range(iJ, 9):
-                        k, L = kL // 3, kL % 3
-                        if shipped:
-                            for w in range(W):
-                                A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
-                                                    + E[3, i, J, w] * D[3, k, L, w]
-                                                    + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                                         - D[2, i, L, w] * D[2, k, J, w]))
-                            if i == k:
-                                for w in range(W):
-                                    A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
-                                if J == L:
-                                    for w in range(W):
-                                        A[i, J, k, L, w] += 2.0 * g[0, w]
-                            if kL != iJ:
-                                for w in range(W):
-                                    A[k, L, i, J, w] = A[i, J, k, L, w]
-                            continue
-                        for w in range(W):
-                            A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
-                                                + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
-                                                + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                                     - D[2, i, L, w] * D[2, k, J, w])
-                                                + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
-                                                                   - Fq[i, L, w] * Fq[k, J, w]))
-                        if J == L:
-                            for w in range(W):
-                                A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w]
-                                                                     + Fq[i, 1, w] * Fq[k, 1, w]
-                                                                     + Fq[i, 2, w] * Fq[k, 2, w])
-                        if i == k:
-                            for w in range(W):
-                                A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
-                            if J == L:
-                                for w in range(W):
-                                    A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
-                        if kL != iJ:
-                            for w in range(W):
-                                A[k, L, i, J, w] = A[i, J, k, L, w]
-                for a in range(8):
-                    for i in range(3):
-                        for k in range(3):
-                            for L in range(3):
-                                for w in range(W):
-                                    T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w]
-                                                                 + dN[q, a, 1, w] * A[i, 1, k, L, w]
-                                                                 + dN[q, a, 2, w] * A[i, 2, k, L, w])
-                for a in range(8):
-                    for b in range(a, 8):
-                        for i in range(3):
-                            for k in range(3):
-                                for w in range(W):
-                                    Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
-                                                                    + T[a, i, k, 1, w] * dN[q, b, 1, w]
-                                                                    + T[a, i, k, 2, w] * dN[q, b, 2, w])
+            for q in range(8):      # pass 2, through function pointers (compiled once, on their own)
+                point_fn(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
+                         lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, ijac, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
+                         fe, G)
+                if want_K:
+                    tangent_fn(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s)
             if want_K and vol_mode == 0:
                 for w in range(W):
                     ij[w] = d2U[w] / V[w]
@@ -521,7 +583,6 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
                                     Ko[3 * b + k, 3 * a + i] = x
 
 
-@njit(cache=True)
 def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_K,
                 fe, Ke, lm_new, gp_out, vol_mode=0):
     """Residual ``fe`` (24), tangent ``Ke`` (24,24) if ``want_K``, trial CE state of one element
@@ -536,6 +597,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
         stretch sqrt(n0.C~n0), 2 full stretch sqrt(n0.C n0) (SPEC section 3)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
+    fe, Ke : out (C-contiguous float64, written in place)
     lm_new : (8) out: trial CE stretch; on entry the previous trial (the starting guess of the
         CE update, which changes its iteration count, not its result)
     gp_out : (8, N_GP_OUT) out: J, fibre stretch, fibre stress (kPa) per Gauss point
@@ -551,20 +613,16 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     """
     st = np.zeros(1, np.int64)
     th = np.zeros(1)
-    fib = np.zeros(1, np.int64)
-    fib[0] = 0 if has_fib else -1
-    one = np.array([0, 1], np.int64)               # chunk 0: element 0
-    # (np.int64 / np.bool_: no literal arguments, which would specialise element_lanes once more)
-    element_lanes(xe, np.arange(8).reshape(1, 8), ue, dn_ref, one, np.zeros(1, np.int64), np.int64(0), np.int64(1),
-                  np.int64(1),
-                  np.zeros(1, np.int64), np.full(1, law), mp.reshape(1, -1), fib, fp.reshape(1, -1),
-                  np.int64(has_fib if has_fib else 1), n0.reshape(1, 3), np.full(1, act), lm_old.reshape(1, 8),
-                  dt, np.bool_(want_K), np.int64(vol_mode), fe.reshape(1, 24), Ke.reshape(1, 24, 24), np.int64(0),
-                  lm_new.reshape(1, 8), gp_out.reshape(1, 8, -1), st, th, np.zeros((0, 24, 24), np.int32), np.zeros(0))
+    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+        xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.array([0, 1]), np.zeros(1, np.int64), np.array([0, 1]), 1,
+        np.zeros(1, np.int64), np.full(1, law), np.reshape(mp, (1, -1)), np.array([0 if has_fib else -1]),
+        np.reshape(fp, (1, -1)), np.reshape(n0, (1, 3)), np.full(1, act), np.reshape(lm_old, (1, 8)), dt,
+        has_fib if has_fib else 1, vol_mode, want_K),
+        _out(fe, (1, 24)), _out(Ke, (1, 24, 24)), 0, _out(lm_new, (1, 8)), _out(gp_out, (1, 8, N_GP_OUT)), st, th,
+        _NO_SLOTS, _NO_DATA)
     return st[0], th[0]
 
 
-@njit(parallel=True, cache=True)
 def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
                  lm_old, dt, want_K, fe, Ke, lm_new, gp_out, status, theta, fib_mode=1, vol_mode=0, n_tasks=0,
                  lanes=0):
@@ -578,51 +636,68 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
     fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
     fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
-    vol_mode 0: Q1/P0 mean dilatation, 1: full integration.
+    vol_mode 0: Q1/P0 mean dilatation, 1: full integration. The outputs (fe, Ke, lm_new,
+    gp_out, status, theta) are written in place: C-contiguous, float64 (status int64).
     """
     W = lanes if lanes > 0 else LANES
     n_groups = (e1 - e0 + W - 1) // W
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
-    group_ptr = np.minimum(e0 + W * np.arange(n_groups + 1), e1)     # chunk g: lane group g
-    groups = np.arange(n_groups)
-    no_slots = np.zeros((0, 24, 24), np.int32)    # element matrices go to Ke
-    no_data = np.zeros(0)
-    for t in prange(n_tasks):
-        element_lanes(X, conn, u, dn_ref, group_ptr, groups, t * n_groups // n_tasks, (t + 1) * n_groups // n_tasks,
-                      W, mat_of, mat_law, mat_par, fib_of, fib_par, fib_mode, n0, act, lm_old, dt, want_K, vol_mode,
-                      fe, Ke, e0, lm_new, gp_out, status, theta, no_slots, no_data)
+    # task t: lane groups t n_groups // n_tasks up to (t + 1) n_groups // n_tasks, one chunk each
+    task_ptr = np.minimum(e0 + W * (np.arange(n_tasks + 1) * n_groups // n_tasks), e1)
+    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+        X, conn, u, dn_ref, task_ptr, np.arange(n_tasks), np.array([0, n_tasks]), W, mat_of, mat_law, mat_par,
+        fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K),
+        _out(fe), _out(Ke), e0, _out(lm_new), _out(gp_out), _out(status, dtype=np.int64), _out(theta), _NO_SLOTS,
+        _NO_DATA)
 
 
-# element_lanes' argument types, as Problem passes them: the type of the function pointer
-# element_scatter_loop's parallel loop calls it through (:func:`_colour_loop`)
-_F8 = (None, types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1])
-_I8 = (None, types.int64[::1], types.int64[:, ::1])
-_INT, _F, _B = types.int64, types.float64, types.boolean
+# element_lanes' argument types, as Problem passes them (the type of the function pointer it is called through)
 LANES_SIGNATURE = types.void(_F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _INT, _INT, _INT, _I8[1], _I8[1], _F8[2],
                              _I8[1], _F8[2], _INT, _F8[2], _F8[1], _F8[2], _F, _B, _INT, _F8[2], _F8[3], _INT, _F8[2],
-                             _F8[3], _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1])
-_NO_KE = np.zeros((0, 24, 24))   # element_scatter_loop's element matrices go to data
+                             _F8[3], _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1],
+                             types.FunctionType(KINEMATICS_SIGNATURE), types.FunctionType(POINT_SIGNATURE),
+                             types.FunctionType(TANGENT_SIGNATURE))
+_NO_KE = np.zeros((0, 24, 24))                   # element matrices go to data
+_NO_SLOTS, _NO_DATA = np.zeros((0, 24, 24), np.int32), np.zeros(0)   # element matrices go to Ke_out
 
 
-@njit(types.void(types.FunctionType(LANES_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _I8[1],
-                 _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _F8[2], _F8[2], _F8[3], _I8[1], _F8[1],
-                 _INT, _INT, types.int32[:, :, ::1], _F8[1], _B, _F8[3]), parallel=True, cache=True)
-def _colour_loop(lanes_fn, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
-                 fib_par, n0, act, lm_old, dt, fe, lm_new, gp_out, status, theta, fib_mode, vol_mode, slot, data,
-                 want_K, no_Ke):
-    """The colours one after the other, the chunks of a colour in parallel (one task each): the
-    loop of :func:`element_scatter_loop`, which passes :func:`element_lanes` as ``lanes_fn``.
-
-    The kernel is called through a function pointer (``lanes_fn`` is typed by
-    :data:`LANES_SIGNATURE`), so its code is not linked into this loop: numba links a called
-    function's code into its caller, and LLVM optimised and emitted the kernel again in the
-    parallel loop's gufunc, the gufunc's wrapper and the loop (most of a cold start)."""
+@njit(types.void(types.FunctionType(LANES_SIGNATURE), types.FunctionType(KINEMATICS_SIGNATURE),
+                 types.FunctionType(POINT_SIGNATURE),
+                 types.FunctionType(TANGENT_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1],
+                 _INT, _I8[1], _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _INT, _INT, _B,
+                 _F8[2], _F8[3], _INT, _F8[2], _F8[3], _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1]),
+      parallel=True, cache=True)
+def _chunk_loop(lanes_fn, kinematics_fn, point_fn, tangent_fn, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr,
+                lanes, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K, fe,
+                Ke, e_K0, lm_new, gp_out, status, theta, slot, data):
+    """The colours one after the other, the chunks of a colour in parallel (one task each), each
+    chunk by ``lanes_fn`` (:func:`element_lanes`, called through a function pointer, so its code
+    is not compiled again inside this loop)."""
     for g in range(colour_ptr.size - 1):
         for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
             c = colour_ptr[g] + j
-            lanes_fn(X, conn, u, dn_ref, chunk_ptr, chunks, c, c + 1, 0, mat_of, mat_law, mat_par, fib_of, fib_par,
-                     fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe, no_Ke, 0, lm_new, gp_out, status, theta,
-                     slot, data)
+            lanes_fn(X, conn, u, dn_ref, chunk_ptr, chunks, c, c + 1, lanes, mat_of, mat_law, mat_par, fib_of,
+                     fib_par, fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe, Ke, e_K0, lm_new, gp_out, status,
+                     theta, slot, data, kinematics_fn, point_fn, tangent_fn)
+
+
+def _as_lanes_types(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, lanes, mat_of, mat_law, mat_par, fib_of,
+                    fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K):
+    """The inputs of :func:`_chunk_loop` in its signature's types (no copies where they have them
+    already, as Problem's do)."""
+    f8, i8 = (lambda a: np.ascontiguousarray(a, np.float64)), (lambda a: np.ascontiguousarray(a, np.int64))
+    return (f8(X), i8(conn), f8(u), f8(dn_ref), i8(chunk_ptr), i8(chunks), i8(colour_ptr), int(lanes), i8(mat_of),
+            i8(mat_law), f8(mat_par), i8(fib_of), f8(fib_par), f8(n0), f8(act), f8(lm_old), float(dt), int(fib_mode),
+            int(vol_mode), bool(want_K))
+
+
+def _out(a, shape=None, dtype=np.float64):
+    """An output array as a C-contiguous view of the given shape (an error if it is not one:
+    a copy would not be written back)."""
+    if a.dtype != dtype or not a.flags.c_contiguous:
+        raise TypeError(f"element kernel output must be a C-contiguous {np.dtype(dtype).name} array "
+                        f"(got {a.dtype}, contiguous={a.flags.c_contiguous})")
+    return a if shape is None else a.reshape(shape)
 
 
 def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_of, mat_law, mat_par, fib_of,
@@ -640,15 +715,14 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     ``chunks[colour_ptr[g]:colour_ptr[g + 1]]`` of colour g run in parallel (one task each,
     :func:`lane_width` elements at a time in element order: :func:`element_lanes`), the colours
     one after the other (a parallel loop that calls :func:`element_lanes` through a function
-    pointer, so the kernel is compiled once, not again inside the loop). Chunks of one colour must never share a slot but
-    that last one (:func:`fullfem.fe.assembly.scatter_chunks`), so every other entry of data is
-    summed in the same order whatever the thread count.
+    pointer, so the kernel is compiled once, not again inside the loop). Chunks of one colour must
+    never share a slot but that last one (:func:`fullfem.fe.assembly.scatter_chunks`), so every
+    other entry of data is summed in the same order whatever the thread count.
     fe, lm_new, gp_out, status, theta as in :func:`element_loop` (these, ``slot`` and ``data``
     written in place: C-contiguous, of the types of :data:`LANES_SIGNATURE`; the inputs are
     converted to them where they differ).
     """
-    f8, i8 = (lambda a: np.ascontiguousarray(a, np.float64)), (lambda a: np.ascontiguousarray(a, np.int64))
-    # inputs in the signature's types (no copies when they have them already, as Problem's do)
-    _colour_loop(element_lanes, f8(X), i8(conn), f8(u), f8(dn_ref), i8(chunk_ptr), i8(chunks), i8(colour_ptr),
-                 i8(mat_of), i8(mat_law), f8(mat_par), i8(fib_of), f8(fib_par), f8(n0), f8(act), f8(lm_old), float(dt),
-                 fe, lm_new, gp_out, status, theta, int(fib_mode), int(vol_mode), slot, data, bool(want_K), _NO_KE)
+    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+        X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, 0, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
+        lm_old, dt, fib_mode, vol_mode, want_K),
+        fe, _NO_KE, 0, lm_new, gp_out, status, theta, slot, data)

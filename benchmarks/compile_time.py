@@ -90,7 +90,9 @@ def kernels_once() -> dict:
         for label in ("cold", "warm"):
             t0 = time.perf_counter()
             r = subprocess.run([sys.executable, "-c", _CHILD], env=_env(cache), capture_output=True, text=True,
-                               check=True, cwd=ROOT)
+                               cwd=ROOT)
+            if r.returncode != 0:
+                raise SystemExit(f"the {label} kernel run failed (exit {r.returncode}):\n{r.stderr[-3000:]}")
             out[label] = json.loads(r.stdout.strip().splitlines()[-1])
             out[label]["process_s"] = time.perf_counter() - t0
         return out

@@ -75,7 +75,7 @@ OPENBLAS_NUM_THREADS (default 1).
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
     ap.add_argument("--preset", choices=["quick", "paper", "paper_window"], default=None,
                     help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, the window study on "
-                         "the coarse bundle, about 20-30 s on 2 cores (serial) with a warm numba cache, about 70 s on the "
+                         "the coarse bundle, about 20-30 s on 2 cores (serial) with a warm numba cache, about 55-60 s on the "
                          "first run, which compiles it (default); "
                          "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 50 ms "
                          "clamps with 2 ms steps: SPEC 8's rule, the coarsest step that moves no headline "
@@ -331,8 +331,12 @@ def _run_stage(stage: str, args) -> int:
                  cfg.fibre_mesh_name, cfg.diameter_um, cfg.bundle_mesh_name, len(bm.hexes),
                  "serial" if workers == 0 and not scheduler else (scheduler or workers or "all cores"))
         try:
-            sweep = run_cases(want, store, workers=workers, client=client,
-                              desc="FE cases", progress=not args.no_progress)
+            # the analysis' surrogate kernels compiled here while the workers compile the FE kernels
+            warm = None
+            if stage in ("pipeline", "crossval"):
+                from surrogate.warmup import compile_surrogate_kernels as warm
+            sweep = run_cases(want, store, workers=workers, client=client, desc="FE cases",
+                              progress=not args.no_progress, while_waiting=warm)
         finally:
             if client is not None:
                 client.close()

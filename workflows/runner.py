@@ -21,9 +21,9 @@ on the next run.
 Executors: :func:`run_cases` with ``workers=0`` runs in this process (serial,
 for debugging); otherwise on a dask.distributed cluster: a new ``LocalCluster``
 (processes, one thread each; the workers inherit ``NUMBA_CACHE_DIR`` so they
-share compiled kernels: this process compiles the FE kernels into it before it hands out
-cases, and every process warms them under the cache's lock, :mod:`fullfem.fe.warmup`, so
-they are compiled once) or an existing scheduler (``scheduler=ADDRESS``). The
+share compiled kernels: every process compiles or loads the FE kernels under the cache's lock
+before its first case, :mod:`fullfem.fe.warmup`, so they are compiled once, by the first
+worker, while this process may do other work, ``while_waiting``) or an existing scheduler (``scheduler=ADDRESS``). The
 workers return results to this process, which writes the files as the cases
 finish (workers need no access to the run folder, except for VTU output).
 """
@@ -501,8 +501,13 @@ def make_client(workers: int | None, scheduler: str | None):
 
 def run_cases(cases: list[FECase], store: CaseStore, *, workers: int | None = None,
               scheduler: str | None = None, client=None, desc: str = "FE cases",
-              progress: bool = True) -> SweepReport:
+              progress: bool = True, while_waiting=None) -> SweepReport:
     """Run the unfinished ``cases``; finished, intact ones (same key) are skipped.
+
+    ``while_waiting``: a function of no arguments this process calls once the cases are
+    submitted to a cluster, while the workers compute (e.g. compiling the kernels the analysis
+    will need, :func:`surrogate.warmup.compile_surrogate_kernels`); an error in it is logged, not
+    raised. Not called for a serial run.
 
     A damaged case (:meth:`CaseStore.check`) is recomputed, with one warning line naming it
     and why (``SweepReport.damaged``). Cases written before checksums are reused once their
@@ -568,12 +573,18 @@ def run_cases(cases: list[FECase], store: CaseStore, *, workers: int | None = No
             from dask.distributed import as_completed
             own = client is None
             cl = make_client(workers, scheduler) if own else client
-            if own and not scheduler:
-                # this machine's workers find the FE kernels in the numba cache this process fills
-                # while they start (they wait on its lock): one compilation, not one per worker
-                _warm_fe_kernels()
             try:
+                # the first worker compiles the FE kernels into the shared numba cache while the others
+                # wait on its lock (:func:`_warm_fe_kernels`), and this process meanwhile does its own
                 futs = {cl.submit(execute_case, c, key=f"case-{case_name(c)}", pure=False): c for c in todo}
+                if while_waiting is not None:
+                    try:
+                        t_w = time.perf_counter()
+                        while_waiting()
+                        log.debug("%s: while the workers computed, %s took %.1f s", desc,
+                                  getattr(while_waiting, "__name__", "while_waiting"), time.perf_counter() - t_w)
+                    except Exception as e:  # noqa: BLE001  (a warm-up must not fail the run)
+                        log.warning("%s: while_waiting failed (the run goes on): %s: %s", desc, type(e).__name__, e)
                 for fut in as_completed(futs):
                     c = futs[fut]
                     try:

@@ -205,7 +205,7 @@ TANGENT_SIGNATURE = types.void(_INT, _INT, _B, _F8[4], _F8[3], _F8[2], _F8[3], _
                                _F8[3], _F8[4], _F8[2], _F8[2], _F8[2])
 
 
-@njit(KINEMATICS_SIGNATURE, nogil=True, cache=True)
+@njit(nogil=True, cache=True)
 def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
     """Gauss point ``q`` of the lanes of :func:`element_lanes`, pass 1: the Jacobian's
     determinant (the point's weight, into wq[q]), the spatial shape gradients dN[q], F (Fw[q]) and
@@ -240,7 +240,7 @@ def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
         v[w] += wq[q, w] * detF[w]
 
 
-@njit(POINT_SIGNATURE, nogil=True, cache=True)
+@njit(nogil=True, cache=True)
 def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
                       lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
                       fe, G):
@@ -364,7 +364,7 @@ def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law
                 G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
 
 
-@njit(TANGENT_SIGNATURE, nogil=True, cache=True)
+@njit(nogil=True, cache=True)
 def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s):
     """Gauss point ``q``'s share of the element matrices Ke (upper block triangle) of the lanes
     of :func:`element_lanes`, from what :func:`gauss_point_lanes` left in D, g, H (and C, I1 for
@@ -661,15 +661,48 @@ _NO_KE = np.zeros((0, 24, 24))                   # element matrices go to data
 _NO_SLOTS, _NO_DATA = np.zeros((0, 24, 24), np.int32), np.zeros(0)   # element matrices go to Ke_out
 
 
-@njit(types.void(types.FunctionType(LANES_SIGNATURE), types.FunctionType(KINEMATICS_SIGNATURE),
-                 types.FunctionType(POINT_SIGNATURE),
-                 types.FunctionType(TANGENT_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1],
-                 _INT, _I8[1], _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _INT, _INT, _B,
-                 _F8[2], _F8[3], _INT, _F8[2], _F8[3], _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1]),
-      parallel=True, cache=True)
-def _chunk_loop(lanes_fn, kinematics_fn, point_fn, tangent_fn, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr,
-                lanes, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K, fe,
-                Ke, e_K0, lm_new, gp_out, status, theta, slot, data):
+CHUNK_LOOP_SIGNATURE = types.void(
+    types.FunctionType(LANES_SIGNATURE), types.FunctionType(KINEMATICS_SIGNATURE), types.FunctionType(POINT_SIGNATURE),
+    types.FunctionType(TANGENT_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _INT, _I8[1],
+    _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _INT, _INT, _B, _F8[2], _F8[3], _INT, _F8[2], _F8[3],
+    _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1])
+_COMPILED = {}
+
+
+def chunk_loop_dispatcher():
+    """The parallel chunk loop compiled for :data:`CHUNK_LOOP_SIGNATURE` (or loaded from numba's
+    cache) on first use, not at import: a process that only hands out FE cases never compiles or
+    loads the kernels."""
+    f = _COMPILED.get("chunk_loop")
+    if f is None:
+        f = _COMPILED["chunk_loop"] = njit(CHUNK_LOOP_SIGNATURE, parallel=True, cache=True)(_chunk_loop_impl)
+    return f
+
+
+def _chunk_loop(*args):
+    """:func:`chunk_loop_dispatcher`'s function called; the functions it is given are compiled
+    (or loaded) for their function-pointer types on the first call."""
+    chunk_loop_dispatcher()(*args)
+
+
+#: the kernel's separately compiled functions and their signatures (:mod:`fullfem.fe.warmup`
+#: compiles them in parallel processes)
+KERNEL_PARTS = {"gauss_tangent_lanes": "TANGENT_SIGNATURE", "element_lanes": "LANES_SIGNATURE",
+                "gauss_point_lanes": "POINT_SIGNATURE", "gauss_kinematics_lanes": "KINEMATICS_SIGNATURE",
+                "chunk_loop": "CHUNK_LOOP_SIGNATURE"}
+
+
+def compile_kernel_part(name: str) -> None:
+    """Compile one of :data:`KERNEL_PARTS` for its signature (or load it from numba's cache)."""
+    if name == "chunk_loop":
+        chunk_loop_dispatcher()
+    else:
+        globals()[name].compile(globals()[KERNEL_PARTS[name]].args)
+
+
+def _chunk_loop_impl(lanes_fn, kinematics_fn, point_fn, tangent_fn, X, conn, u, dn_ref, chunk_ptr, chunks,
+                     colour_ptr, lanes, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act, lm_old, dt, fib_mode,
+                     vol_mode, want_K, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data):
     """The colours one after the other, the chunks of a colour in parallel (one task each), each
     chunk by ``lanes_fn`` (:func:`element_lanes`, called through a function pointer, so its code
     is not compiled again inside this loop)."""

@@ -21,9 +21,10 @@ on the next run.
 Executors: :func:`run_cases` with ``workers=0`` runs in this process (serial,
 for debugging); otherwise on a dask.distributed cluster: a new ``LocalCluster``
 (processes, one thread each; the workers inherit ``NUMBA_CACHE_DIR`` so they
-share compiled kernels: every process compiles or loads the FE kernels under the cache's lock
-before its first case, :mod:`fullfem.fe.warmup`, so they are compiled once, by the first
-worker, while this process may do other work, ``while_waiting``) or an existing scheduler (``scheduler=ADDRESS``). The
+share compiled kernels: before its first case every process compiles the parts of the FE
+kernels no other one is compiling and loads the rest, :mod:`fullfem.fe.warmup`, so they are
+compiled once, while this process may do other work, ``while_waiting``) or an existing
+scheduler (``scheduler=ADDRESS``). The
 workers return results to this process, which writes the files as the cases
 finish (workers need no access to the run folder, except for VTU output).
 """
@@ -255,8 +256,8 @@ _WARM = []          # this process has compiled or loaded the FE kernels
 
 def _warm_fe_kernels() -> None:
     """Once per process, before its first case: the FE kernels compiled into the shared numba
-    cache or loaded from it, under its lock (:func:`fullfem.fe.warmup.compile_fe_kernels`), so
-    processes sharing the cache compile them once, not each at the same time."""
+    cache or loaded from it (:func:`fullfem.fe.warmup.compile_fe_kernels`: file locks), so
+    processes sharing the cache split the compilation instead of each doing all of it."""
     if not _WARM:
         from fullfem.fe.warmup import compile_fe_kernels
         _WARM.append(compile_fe_kernels())
@@ -574,8 +575,8 @@ def run_cases(cases: list[FECase], store: CaseStore, *, workers: int | None = No
             own = client is None
             cl = make_client(workers, scheduler) if own else client
             try:
-                # the first worker compiles the FE kernels into the shared numba cache while the others
-                # wait on its lock (:func:`_warm_fe_kernels`), and this process meanwhile does its own
+                # the workers share the FE kernels' compilation (_warm_fe_kernels), and this process
+                # meanwhile does its own
                 futs = {cl.submit(execute_case, c, key=f"case-{case_name(c)}", pure=False): c for c in todo}
                 if while_waiting is not None:
                     try:

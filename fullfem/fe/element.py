@@ -18,6 +18,8 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit, prange, types
 
@@ -483,8 +485,7 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
                 es[w] = l0 + w
             (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
              g1, H1, sg, sh) = work
-            V, v, detF, theta, dU, d2U, I1, I2, I4, pf, lf, ij = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
-                                                                  s[8], s[9], s[10], s[11])
+            V, v, theta, dU, d2U, ij = s[0], s[1], s[3], s[4], s[5], s[11]   # the rest: the Gauss-point functions'
             a1, a2 = s[12], s[13]             # SPEC matrix parameters of the lanes (the shipped-model path)
             shipped = vol_mode == 0 and fib_mode == 2
             for w in range(W):                # gather; padding lanes repeat the last element, never written
@@ -613,7 +614,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     """
     st = np.zeros(1, np.int64)
     th = np.zeros(1)
-    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+    _chunk_loop(*_as_lanes_types(
         xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.array([0, 1]), np.zeros(1, np.int64), np.array([0, 1]), 1,
         np.zeros(1, np.int64), np.full(1, law), np.reshape(mp, (1, -1)), np.array([0 if has_fib else -1]),
         np.reshape(fp, (1, -1)), np.reshape(n0, (1, 3)), np.full(1, act), np.reshape(lm_old, (1, 8)), dt,
@@ -644,7 +645,7 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
     # task t: lane groups t n_groups // n_tasks up to (t + 1) n_groups // n_tasks, one chunk each
     task_ptr = np.minimum(e0 + W * (np.arange(n_tasks + 1) * n_groups // n_tasks), e1)
-    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+    _chunk_loop(*_as_lanes_types(
         X, conn, u, dn_ref, task_ptr, np.arange(n_tasks), np.array([0, n_tasks]), W, mat_of, mat_law, mat_par,
         fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K),
         _out(fe), _out(Ke), e0, _out(lm_new), _out(gp_out), _out(status, dtype=np.int64), _out(theta), _NO_SLOTS,
@@ -666,23 +667,21 @@ CHUNK_LOOP_SIGNATURE = types.void(
     types.FunctionType(TANGENT_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _INT, _I8[1],
     _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _INT, _INT, _B, _F8[2], _F8[3], _INT, _F8[2], _F8[3],
     _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1])
-_COMPILED = {}
 
 
+@functools.cache
 def chunk_loop_dispatcher():
     """The parallel chunk loop compiled for :data:`CHUNK_LOOP_SIGNATURE` (or loaded from numba's
     cache) on first use, not at import: a process that only hands out FE cases never compiles or
     loads the kernels."""
-    f = _COMPILED.get("chunk_loop")
-    if f is None:
-        f = _COMPILED["chunk_loop"] = njit(CHUNK_LOOP_SIGNATURE, parallel=True, cache=True)(_chunk_loop_impl)
-    return f
+    return njit(CHUNK_LOOP_SIGNATURE, parallel=True, cache=True)(_chunk_loop_impl)
 
 
 def _chunk_loop(*args):
-    """:func:`chunk_loop_dispatcher`'s function called; the functions it is given are compiled
-    (or loaded) for their function-pointer types on the first call."""
-    chunk_loop_dispatcher()(*args)
+    """The chunk loop over the kernel's functions (:func:`element_lanes` and the Gauss-point
+    functions, compiled or loaded for their function-pointer types on the first call) and
+    ``args`` (the inputs of :func:`_as_lanes_types`, then the outputs)."""
+    chunk_loop_dispatcher()(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *args)
 
 
 #: the kernel's separately compiled functions and their signatures (:mod:`fullfem.fe.warmup`
@@ -755,7 +754,7 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     written in place: C-contiguous, of the types of :data:`LANES_SIGNATURE`; the inputs are
     converted to them where they differ).
     """
-    _chunk_loop(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *_as_lanes_types(
+    _chunk_loop(*_as_lanes_types(
         X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, 0, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
         lm_old, dt, fib_mode, vol_mode, want_K),
         fe, _NO_KE, 0, lm_new, gp_out, status, theta, slot, data)

@@ -6,8 +6,9 @@ An empty numba cache costs about half a minute of compilation for the element ke
 one machine inherit ``NUMBA_CACHE_DIR``) share that work: :func:`compile_fe_kernels` takes each
 part that no other process is compiling (a non-blocking lock per part), compiles it into the
 cache, then waits for the parts the others took and loads them; the rest (a tiny step of the
-shipped model) under one lock, so it too is compiled once. Two workers starting together
-compile the kernel in about half the time of one; from a filled cache it loads in about 2 s.
+shipped model) under one lock, so it too is compiled once. Two processes starting together
+finished the parts in 17.9 s against about 20 s for one (on 2 cores, where each part compiled
+more slowly beside the other); from a filled cache the kernel loads in about 2 s.
 
 Examples
 --------

@@ -18,10 +18,16 @@ Units: X, u in um, stress in kPa, forces in nN, stiffness in nN/um.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import warnings
 
 import numpy as np
 from numba import njit, prange, types
+from numba.core.compiler import Compiler
+from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.core.types.function_type import CompileResultWAP
+from numba.experimental import structref
 
 from surrogate.hill import ce_update
 
@@ -207,7 +213,19 @@ TANGENT_SIGNATURE = types.void(_INT, _INT, _B, _F8[4], _F8[3], _F8[2], _F8[3], _
                                _F8[3], _F8[4], _F8[2], _F8[2], _F8[2])
 
 
-@njit(nogil=True, cache=True)
+class _DisjointArgsCompiler(Compiler):
+    """numba's nopython pipeline for a function whose array arguments are distinct arrays (the
+    lane work arrays :func:`lane_scratch` allocates): LLVM is told they do not overlap (``noalias``),
+    so it vectorises the lane loops without run-time overlap checks, a smaller function that
+    compiles faster (from an empty cache, one process: the kinematics 3.3 -> 2.2 s, the tangent
+    4.5 -> 2.6 s) and runs faster. Never for a function that may get one array twice."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return super().define_pipelines()
+
+
+@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
 def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
     """Gauss point ``q`` of the lanes of :func:`element_lanes`, pass 1: the Jacobian's
     determinant (the point's weight, into wq[q]), the spatial shape gradients dN[q], F (Fw[q]) and
@@ -242,7 +260,7 @@ def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
         v[w] += wq[q, w] * detF[w]
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
                       lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
                       fe, G):
@@ -366,7 +384,7 @@ def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law
                 G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
 def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s):
     """Gauss point ``q``'s share of the element matrices Ke (upper block triangle) of the lanes
     of :func:`element_lanes`, from what :func:`gauss_point_lanes` left in D, g, H (and C, I1 for
@@ -453,7 +471,7 @@ def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w,
                                                         + T[a, i, k, 2, w] * dN[q, b, 2, w])
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, error_model="numpy")
 def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, mat_law, mat_par, fib_of, fib_par,
                   fib_mode, n0, act, lm_old, dt, want_K, vol_mode, fe_out, Ke_out, e_K0, lm_new, gp_out, status_out,
                   theta_out, slot, data, kinematics_fn, point_fn, tangent_fn):
@@ -662,9 +680,30 @@ _NO_KE = np.zeros((0, 24, 24))                   # element matrices go to data
 _NO_SLOTS, _NO_DATA = np.zeros((0, 24, 24), np.int32), np.zeros(0)   # element matrices go to Ke_out
 
 
+@structref.register
+class KernelFunctionsType(types.StructRef):
+    """numba type of :class:`KernelFunctions`."""
+
+    def preprocess_fields(self, fields):
+        return tuple((n, types.unliteral(t)) for n, t in fields)
+
+
+class KernelFunctions(structref.StructRefProxy):
+    """The kernel's compiled functions as first-class functions in one object (fields ``lanes``,
+    ``kinematics``, ``point``, ``tangent``: :func:`element_lanes` and the Gauss-point functions).
+    Passed to the chunk loop it unboxes as one pointer; four jit functions passed as arguments
+    were looked up anew at every call (their compile results, their signatures normalised and
+    checked): 0.48 ms a kernel call, as much as the source fibre's whole residual."""
+
+
+structref.define_proxy(KernelFunctions, KernelFunctionsType, ["lanes", "kinematics", "point", "tangent"])
+KERNEL_FUNCTIONS_TYPE = KernelFunctionsType([
+    ("lanes", types.FunctionType(LANES_SIGNATURE)), ("kinematics", types.FunctionType(KINEMATICS_SIGNATURE)),
+    ("point", types.FunctionType(POINT_SIGNATURE)), ("tangent", types.FunctionType(TANGENT_SIGNATURE))])
+
+
 CHUNK_LOOP_SIGNATURE = types.void(
-    types.FunctionType(LANES_SIGNATURE), types.FunctionType(KINEMATICS_SIGNATURE), types.FunctionType(POINT_SIGNATURE),
-    types.FunctionType(TANGENT_SIGNATURE), _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _INT, _I8[1],
+    KERNEL_FUNCTIONS_TYPE, _F8[2], _I8[2], _F8[2], _F8[3], _I8[1], _I8[1], _I8[1], _INT, _I8[1],
     _I8[1], _F8[2], _I8[1], _F8[2], _F8[2], _F8[1], _F8[2], _F, _INT, _INT, _B, _F8[2], _F8[3], _INT, _F8[2], _F8[3],
     _I8[1], _F8[1], types.int32[:, :, ::1], _F8[1])
 
@@ -674,14 +713,37 @@ def chunk_loop_dispatcher():
     """The parallel chunk loop compiled for :data:`CHUNK_LOOP_SIGNATURE` (or loaded from numba's
     cache) on first use, not at import: a process that only hands out FE cases never compiles or
     loads the kernels."""
-    return njit(CHUNK_LOOP_SIGNATURE, parallel=True, cache=True)(_chunk_loop_impl)
+    with _first_class_functions():
+        return njit(CHUNK_LOOP_SIGNATURE, parallel=True, cache=True)(_chunk_loop_impl)
+
+
+@contextlib.contextmanager
+def _first_class_functions():
+    """Numba's warning that first-class function types are experimental, silenced while the
+    kernel's parts compile (the kernel's tests cover the feature as the kernel uses it)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        yield
+
+
+@functools.cache
+def kernel_functions() -> KernelFunctions:
+    """:class:`KernelFunctions` of this process, its functions compiled (or loaded from numba's
+    cache) for their signatures on the first call and held as their addresses (numba's
+    ``CompileResultWAP``); they release no exception (``error_model="numpy"``), as a function
+    called through its address cannot pass one on."""
+    ptrs = []
+    for name in ("element_lanes", "gauss_kinematics_lanes", "gauss_point_lanes", "gauss_tangent_lanes"):
+        compile_kernel_part(name)
+        ptrs.append(CompileResultWAP(globals()[name].overloads[globals()[KERNEL_PARTS[name]].args]))
+    with _first_class_functions():
+        return KernelFunctions(*ptrs)
 
 
 def _chunk_loop(*args):
-    """The chunk loop over the kernel's functions (:func:`element_lanes` and the Gauss-point
-    functions, compiled or loaded for their function-pointer types on the first call) and
-    ``args`` (the inputs of :func:`_as_lanes_types`, then the outputs)."""
-    chunk_loop_dispatcher()(element_lanes, gauss_kinematics_lanes, gauss_point_lanes, gauss_tangent_lanes, *args)
+    """The chunk loop over the kernel's functions (:func:`kernel_functions`) and ``args`` (the
+    inputs of :func:`_as_lanes_types`, then the outputs)."""
+    chunk_loop_dispatcher()(kernel_functions(), *args)
 
 
 #: the kernel's separately compiled functions and their signatures (:mod:`fullfem.fe.warmup`
@@ -696,15 +758,17 @@ def compile_kernel_part(name: str) -> None:
     if name == "chunk_loop":
         chunk_loop_dispatcher()
     else:
-        globals()[name].compile(globals()[KERNEL_PARTS[name]].args)
+        with _first_class_functions():
+            globals()[name].compile(globals()[KERNEL_PARTS[name]].args)
 
 
-def _chunk_loop_impl(lanes_fn, kinematics_fn, point_fn, tangent_fn, X, conn, u, dn_ref, chunk_ptr, chunks,
-                     colour_ptr, lanes, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act, lm_old, dt, fib_mode,
-                     vol_mode, want_K, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data):
+def _chunk_loop_impl(fns, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, lanes, mat_of, mat_law, mat_par,
+                     fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K, fe, Ke, e_K0, lm_new, gp_out,
+                     status, theta, slot, data):
     """The colours one after the other, the chunks of a colour in parallel (one task each), each
-    chunk by ``lanes_fn`` (:func:`element_lanes`, called through a function pointer, so its code
-    is not compiled again inside this loop)."""
+    chunk by ``fns.lanes`` (:func:`element_lanes`, called through a function pointer, so its code
+    is not compiled again inside this loop; ``fns``: :class:`KernelFunctions`)."""
+    lanes_fn, kinematics_fn, point_fn, tangent_fn = fns.lanes, fns.kinematics, fns.point, fns.tangent
     for g in range(colour_ptr.size - 1):
         for j in prange(colour_ptr[g + 1] - colour_ptr[g]):
             c = colour_ptr[g] + j

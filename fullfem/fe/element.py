@@ -214,11 +214,13 @@ TANGENT_SIGNATURE = types.void(_INT, _INT, _B, _F8[4], _F8[3], _F8[2], _F8[3], _
 
 
 class _DisjointArgsCompiler(Compiler):
-    """numba's nopython pipeline for a function whose array arguments are distinct arrays (the
-    lane work arrays :func:`lane_scratch` allocates): LLVM is told they do not overlap (``noalias``),
-    so it vectorises the lane loops without run-time overlap checks, a smaller function that
-    compiles faster (from an empty cache, one process: the kinematics 3.3 -> 2.2 s, the tangent
-    4.5 -> 2.6 s) and runs faster. Never for a function that may get one array twice."""
+    """numba's nopython pipeline for a function whose array arguments never overlap where one is
+    written: LLVM is told so (``noalias``) and vectorises the lane loops without run-time overlap
+    checks, a smaller function that compiles and runs faster (from an empty cache, one process:
+    kinematics 3.3 -> 2.1 s, point 7.2 -> 6.0 s, tangent 4.5 -> 2.7 s; source fibre residual
+    0.69 -> 0.64 ms, tangent 2.05 -> 1.96 ms). The Gauss-point functions get the lane work arrays
+    (distinct allocations of :func:`lane_scratch`) and the kernel's inputs and outputs, which
+    :func:`_chunk_loop` checks do not share memory."""
 
     def define_pipelines(self):
         self.state.flags.noalias = True
@@ -260,7 +262,7 @@ def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
         v[w] += wq[q, w] * detF[w]
 
 
-@njit(nogil=True, cache=True, error_model="numpy")
+@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
 def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
                       lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
                       fe, G):
@@ -632,7 +634,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     """
     st = np.zeros(1, np.int64)
     th = np.zeros(1)
-    _chunk_loop(*_as_lanes_types(
+    _chunk_loop(_as_lanes_types(
         xe, np.arange(8).reshape(1, 8), ue, dn_ref, np.array([0, 1]), np.zeros(1, np.int64), np.array([0, 1]), 1,
         np.zeros(1, np.int64), np.full(1, law), np.reshape(mp, (1, -1)), np.array([0 if has_fib else -1]),
         np.reshape(fp, (1, -1)), np.reshape(n0, (1, 3)), np.full(1, act), np.reshape(lm_old, (1, 8)), dt,
@@ -663,7 +665,7 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
     n_tasks = min(n_groups, n_tasks if n_tasks > 0 else MAX_TASKS)
     # task t: lane groups t n_groups // n_tasks up to (t + 1) n_groups // n_tasks, one chunk each
     task_ptr = np.minimum(e0 + W * (np.arange(n_tasks + 1) * n_groups // n_tasks), e1)
-    _chunk_loop(*_as_lanes_types(
+    _chunk_loop(_as_lanes_types(
         X, conn, u, dn_ref, task_ptr, np.arange(n_tasks), np.array([0, n_tasks]), W, mat_of, mat_law, mat_par,
         fib_of, fib_par, n0, act, lm_old, dt, fib_mode, vol_mode, want_K),
         _out(fe), _out(Ke), e0, _out(lm_new), _out(gp_out), _out(status, dtype=np.int64), _out(theta), _NO_SLOTS,
@@ -740,10 +742,19 @@ def kernel_functions() -> KernelFunctions:
         return KernelFunctions(*ptrs)
 
 
-def _chunk_loop(*args):
-    """The chunk loop over the kernel's functions (:func:`kernel_functions`) and ``args`` (the
-    inputs of :func:`_as_lanes_types`, then the outputs)."""
-    chunk_loop_dispatcher()(kernel_functions(), *args)
+def _chunk_loop(inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data):
+    """The chunk loop over the kernel's functions (:func:`kernel_functions`), ``inputs`` (from
+    :func:`_as_lanes_types`) and the outputs; an error if the CE state or the Gauss-point output
+    shares memory with a float input (the point function is compiled for arrays that do not
+    overlap)."""
+    for name, a in (("lm_new", lm_new), ("gp_out", gp_out)):
+        for b in inputs:
+            if isinstance(b, np.ndarray) and b.dtype == np.float64 and np.may_share_memory(a, b):
+                raise ValueError(f"element kernel output {name} must not share memory with an input "
+                                 f"(e.g. lm_new with lm_old)")
+    if np.may_share_memory(lm_new, gp_out):
+        raise ValueError("element kernel outputs lm_new and gp_out must not share memory")
+    chunk_loop_dispatcher()(kernel_functions(), *inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data)
 
 
 #: the kernel's separately compiled functions and their signatures (:mod:`fullfem.fe.warmup`
@@ -818,7 +829,7 @@ def element_scatter_loop(X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, mat_
     written in place: C-contiguous, of the types of :data:`LANES_SIGNATURE`; the inputs are
     converted to them where they differ).
     """
-    _chunk_loop(*_as_lanes_types(
+    _chunk_loop(_as_lanes_types(
         X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, 0, mat_of, mat_law, mat_par, fib_of, fib_par, n0, act,
         lm_old, dt, fib_mode, vol_mode, want_K),
         fe, _NO_KE, 0, lm_new, gp_out, status, theta, slot, data)

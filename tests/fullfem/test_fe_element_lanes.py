@@ -96,3 +96,32 @@ def test_shipped_model_path_equals_the_general_path_bit_for_bit(want_K):
     assert out[0][4][9] == 1 and (out[0][4] == 0).sum() > ne // 2 and (b["fib_of"] < 0).any()
     for name, fast, general in zip(("fe", "Ke", "lm_new", "gp_out", "status", "theta"), *out):
         assert np.array_equal(fast[1:], general[1:]), name
+
+
+@pytest.mark.parametrize("overlap", ["lm_new is lm_old", "lm_old inside gp_out", "lm_new inside gp_out"])
+def test_outputs_that_share_memory_with_an_input_are_refused(overlap):
+    """The Gauss-point functions are compiled for arrays that do not overlap where one is written
+    (LLVM's noalias): the kernel refuses a CE-state or Gauss-point output that shares memory with
+    a float input or with the other, before anything is computed."""
+    b = mixed_block()
+    ne = b["conn"].shape[0]
+    law = np.array([m.law for m in MATS])
+    par = np.stack([m.params for m in MATS])
+    fe, Ke = np.zeros((ne, 24)), np.zeros((ne, 24, 24))
+    lm_old = b["lm"].copy()
+    lm_new, gp = b["lm"].copy(), np.zeros((ne, 8, 3))
+    if overlap == "lm_new is lm_old":
+        lm_new = lm_old
+    elif overlap == "lm_old inside gp_out":      # one buffer: lm_old its first third, gp_out all of it
+        big = np.zeros(ne * 24)
+        lm_old = big[:ne * 8].reshape(ne, 8)
+        lm_old[:] = b["lm"]
+        gp = big.reshape(ne, 8, 3)
+    else:
+        gp = np.zeros((ne, 8, 3))
+        lm_new = gp.reshape(-1)[:ne * 8].reshape(ne, 8)
+    st, th = np.full(ne, -1, np.int64), np.zeros(ne)
+    with pytest.raises(ValueError, match="must not share memory"):
+        element_loop(b["X"], b["conn"], b["u"], DN_GAUSS, 0, ne, b["mat_of"], law, par, b["fib_of"], FP, b["n0"],
+                     b["act"], lm_old, 1e-3, True, fe, Ke, lm_new, gp, st, th, 2, 0)
+    assert (fe == 0.0).all() and (st == -1).all()

@@ -44,7 +44,8 @@ def _csr_of_groups(group, n_groups):
 
 @njit(cache=True)
 def _pattern(conn, nd2eq, neq, n_nodes):
-    """Row pointers and sorted column indices of the equation-level stiffness pattern."""
+    """Row pointers and column indices (unsorted within a row) of the equation-level stiffness
+    pattern (:class:`SparsityPattern` sorts them: numba's sort would add a second of compile)."""
     # node -> elements
     n2e_ptr, n2e = _csr_of_groups(conn.ravel(), n_nodes)
     # equation -> node dofs
@@ -84,8 +85,6 @@ def _pattern(conn, nd2eq, neq, n_nodes):
                                     nn += 1
             if sweep == 0:
                 counts[r + 1] = nn
-            else:
-                indices[counts[r]:pos].sort()
             # reset node marks for this row lazily: nmark compares with r
     return counts, indices
 
@@ -185,6 +184,15 @@ def scatter_vector(fe, conn, f_node):
                 f_node[nd, i] += fe[e, 3 * a + i]
 
 
+def _sort_rows(indptr, indices):
+    """Sort the column indices of every CSR row in place (scipy's per-row sort)."""
+    import scipy.sparse as sp
+    a = sp.csr_matrix((np.zeros(indices.size, np.int8), indices, indptr), shape=(indptr.size - 1, indptr.size - 1))
+    a.has_sorted_indices = False
+    a.sort_indices()
+    indices[:] = a.indices
+
+
 class SparsityPattern:
     """CSR pattern of the equation-level stiffness and the element -> data map.
 
@@ -202,6 +210,7 @@ class SparsityPattern:
         self.indptr, self.indices = _pattern(conn, nd2eq, self.neq, nd2eq.size // 3)
         if self.indices.size >= 2 ** 31:
             raise MemoryError(f"stiffness pattern has {self.indices.size} entries (> 2^31)")
+        _sort_rows(self.indptr, self.indices)
         self.elem_map = np.empty((conn.shape[0], 24, 24), np.int32)
         _elem_map(conn, nd2eq, self.indptr, self.indices, self.elem_map)
         self.indices32 = self.indices.astype(np.int32)

@@ -262,215 +262,238 @@ def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
         v[w] += wq[q, w] * detF[w]
 
 
-@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
-def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
-                      lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
-                      fe, G):
-    """Gauss point ``q`` of the lanes of :func:`element_lanes` (its work arrays, ``s`` its lane
-    scalars): F's inverse and invariants, the point functions (the shipped model's lane by lane
-    without dispatch, any other per lane), the CE update, gp_out,
-    dI/dF (into D), the first Piola stress (into P) and its share of the element forces fe and of
-    G = dv_e/du_e. ``shipped``: every lane has the SPEC matrix, mean dilatation and the full
-    fibre stretch."""
-    detF, dU, I1, I2, I4, pf, lf = s[2], s[4], s[6], s[7], s[8], s[9], s[10]
-    a1, a2 = s[12], s[13]              # SPEC matrix parameters of the lanes (the shipped-model path)
-    Fq = Fw[q]
-    _inv3_lanes(Fq, Fi, detF)
-    for w in range(W):
-        I1[w] = 0.0
-        I4[w] = 0.0
-    if shipped:                    # no I2 (the SPEC law is a function of I1 and J): no C
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
-    else:
-        for w in range(W):
-            I2[w] = 0.0
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    I1[w] += Fq[i, J, w] * Fq[i, J, w]
-                    C[i, J, w] = (Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w]
-                                   + Fq[2, i, w] * Fq[2, J, w])
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    I2[w] += C[i, J, w] * C[i, J, w]
-        for w in range(W):
-            I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
-    for i in range(3):
-        for w in range(W):
-            fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
-            I4[w] += fn[i, w] * fn[i, w]
-    # point functions: the shipped model's lane by lane without dispatch, any other per lane
-    if shipped:
-        _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
-                               lm_new, st, g, H, pf, lf)
-    for w in range(0 if shipped else W):
-        e = es[min(w, nl - 1)]
-        mi = mat_of[e]
-        law = mat_law[mi]
-        g1[:] = 0.0
-        H1[:, :] = 0.0
-        gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
-        if vol_mode == 0:
-            g1[2] += dU[w]
-        else:
-            _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
-            g1[2] += dUq
-            H1[2, 2] += d2Uq
-        f = fib_of[e]
-        p = 0.0
-        l_ = 1.0
-        if f >= 0:
-            fp = fib_par[f]
-            l_ = (fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1
-                  else fibre_stretch_full(I4[w], sg, sh))
-            lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
-            if it < 0 and st[w] == 0:
-                st[w] = 2
-            if w < nl and st[w] != 1:
-                lm_new[e, q] = lmn
-            if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
-                g1[3] += p * sg[3]
-                H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
-            else:
-                for a in range(4):
-                    g1[a] += p * sg[a]
-                    for b in range(4):
-                        H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
-        elif w < nl and st[w] != 1:
-            lm_new[e, q] = lm_old[e, q]
-        pf[w] = p
-        lf[w] = l_
-        for a in range(4):
-            g[a, w] = g1[a]
-            for b in range(4):
-                H[a, b, w] = H1[a, b]
-    for w in range(nl):
-        if st[w] != 1:
-            e = es[w]
-            gp_out[e, q, 0] = detF[w]
-            gp_out[e, q, 1] = lf[w]
-            gp_out[e, q, 2] = pf[w]
-    # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
-    # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
-    # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
-    # so the results are the general path's bit for bit)
-    wqq = wq[q]                    # P: the first Piola stress P = sum_a g_a dI_a/dF
-    for i in range(3):
-        for J in range(3):
-            if shipped:
-                for w in range(W):
-                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                    P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
-            else:
-                for w in range(W):
-                    fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
-                    D[0, i, J, w] = 2.0 * Fq[i, J, w]
-                    D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
-                    D[2, i, J, w] = detF[w] * Fi[J, i, w]
-                    D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
-                    P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w]
-                                  + g[2, w] * D[2, i, J, w]
-                                  + g[3, w] * D[3, i, J, w])
-    for a in range(8):
-        for i in range(3):
-            r = 3 * a + i
-            for w in range(W):
-                d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
-                fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
-                G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
+def _gauss_point_function(shipped_only: bool):
+    """:func:`gauss_point_lanes` compiled for any lane group, or (``shipped_only``) for lane groups
+    of the shipped model alone: the general path then is not compiled at all (a closure constant
+    numba prunes on)."""
+    SHIPPED_ONLY, GENERAL = shipped_only, not shipped_only
 
-
-@njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
-def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s):
-    """Gauss point ``q``'s share of the element matrices Ke (upper block triangle) of the lanes
-    of :func:`element_lanes`, from what :func:`gauss_point_lanes` left in D, g, H (and C, I1 for
-    laws other than the shipped one): the material tangent A (9 x 9, its 45 entries with
-    3 i + J <= 3 k + L, the rest mirrored), then B^T A B."""
-    Fq = Fw[q]
-    detF, I1, ij = s[2], s[6], s[11]
-    wqq = wq[q]
-    # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
-    if shipped:
-        for i in range(3):
-            for J in range(3):
-                for w in range(W):
-                    E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
-                    E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
-                    E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
-    else:
-        for b in range(4):
+    @njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
+    def gauss_point_lanes(q, es, nl, W, shipped, vol_mode, fib_mode, mat_of, mat_law, mat_par, fib_of, fib_par, act,
+                          lm_old, dt, lm_new, gp_out, Fw, Fi, C, g, H, D, P, dN, wq, n0w, fn, s, st, g1, H1, sg, sh,
+                          fe, G):
+        """Gauss point ``q`` of the lanes of :func:`element_lanes` (its work arrays, ``s`` its lane
+        scalars): F's inverse and invariants, the point functions (the shipped model's lane by lane
+        without dispatch, any other per lane), the CE update, gp_out,
+        dI/dF (into D), the first Piola stress (into P) and its share of the element forces fe and of
+        G = dv_e/du_e. ``shipped``: every lane has the SPEC matrix, mean dilatation and the full
+        fibre stretch."""
+        detF, dU, I1, I2, I4, pf, lf = s[2], s[4], s[6], s[7], s[8], s[9], s[10]
+        a1, a2 = s[12], s[13]              # SPEC matrix parameters of the lanes (the shipped-model path)
+        Fq = Fw[q]
+        _inv3_lanes(Fq, Fi, detF)
+        for w in range(W):
+            I1[w] = 0.0
+            I4[w] = 0.0
+        if SHIPPED_ONLY or shipped:    # no I2 (the SPEC law is a function of I1 and J): no C
             for i in range(3):
                 for J in range(3):
                     for w in range(W):
-                        E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
-                                         + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
-    for w in range(W):
-        ij[w] = 1.0 / detF[w]
-    # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
-    # with 3 i + J <= 3 k + L are computed, the other 36 copied
-    for iJ in range(9):
-        i, J = iJ // 3, iJ % 3
-        for kL in range(iJ, 9):
-            k, L = kL // 3, kL % 3
-            if shipped:
+                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
+        else:
+            for w in range(W):
+                I2[w] = 0.0
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        I1[w] += Fq[i, J, w] * Fq[i, J, w]
+                        C[i, J, w] = (Fq[0, i, w] * Fq[0, J, w] + Fq[1, i, w] * Fq[1, J, w]
+                                       + Fq[2, i, w] * Fq[2, J, w])
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        I2[w] += C[i, J, w] * C[i, J, w]
+            for w in range(W):
+                I2[w] = 0.5 * (I1[w] * I1[w] - I2[w])
+        for i in range(3):
+            for w in range(W):
+                fn[i, w] = Fq[i, 0, w] * n0w[0, w] + Fq[i, 1, w] * n0w[1, w] + Fq[i, 2, w] * n0w[2, w]
+                I4[w] += fn[i, w] * fn[i, w]
+        # point functions: the shipped model's lane by lane without dispatch, any other per lane
+        if SHIPPED_ONLY or shipped:
+            _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt,
+                                   lm_new, st, g, H, pf, lf)
+        if GENERAL:                        # the general path: any law, per lane
+            for w in range(0 if shipped else W):
+                e = es[min(w, nl - 1)]
+                mi = mat_of[e]
+                law = mat_law[mi]
+                g1[:] = 0.0
+                H1[:, :] = 0.0
+                gauss_energy_derivs(law, mat_par[mi], I1[w], I2[w], detF[w], g1, H1, sg, sh)
+                if vol_mode == 0:
+                    g1[2] += dU[w]
+                else:
+                    _, dUq, d2Uq = vol_energy_derivs(law, mat_par[mi], detF[w])
+                    g1[2] += dUq
+                    H1[2, 2] += d2Uq
+                f = fib_of[e]
+                p = 0.0
+                l_ = 1.0
+                if f >= 0:
+                    fp = fib_par[f]
+                    l_ = (fibre_stretch(detF[w], I4[w], sg, sh) if fib_mode == 1
+                          else fibre_stretch_full(I4[w], sg, sh))
+                    lmn, p, dpf, it = ce_update(l_, lm_old[e, q], dt, act[e], fp, lm_new[e, q])
+                    if it < 0 and st[w] == 0:
+                        st[w] = 2
+                    if w < nl and st[w] != 1:
+                        lm_new[e, q] = lmn
+                    if fib_mode == 2:      # lambda_f = sqrt(I4): the other entries would add exact zeros
+                        g1[3] += p * sg[3]
+                        H1[3, 3] += dpf * sg[3] * sg[3] + p * sh[3, 3]
+                    else:
+                        for a in range(4):
+                            g1[a] += p * sg[a]
+                            for b in range(4):
+                                H1[a, b] += dpf * sg[a] * sg[b] + p * sh[a, b]
+                elif w < nl and st[w] != 1:
+                    lm_new[e, q] = lm_old[e, q]
+                pf[w] = p
+                lf[w] = l_
+                for a in range(4):
+                    g[a, w] = g1[a]
+                    for b in range(4):
+                        H[a, b, w] = H1[a, b]
+        for w in range(nl):
+            if st[w] != 1:
+                e = es[w]
+                gp_out[e, q, 0] = detF[w]
+                gp_out[e, q, 1] = lf[w]
+                gp_out[e, q, 2] = pf[w]
+        # dI/dF: I1 -> 2F, I2 -> 2(I1 F - F C), J -> cof F, I4 -> 2 (F n0) n0
+        # (shipped lanes: g[1] and H's row and column 1 are zero, H[3, :3] too, so every term with
+        # D[1], g[1] or those H entries is an exact zero and is left out; the sums keep their order,
+        # so the results are the general path's bit for bit)
+        wqq = wq[q]                    # P: the first Piola stress P = sum_a g_a dI_a/dF
+        for i in range(3):
+            for J in range(3):
+                if SHIPPED_ONLY or shipped:
+                    for w in range(W):
+                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                        P[i, J, w] = g[0, w] * D[0, i, J, w] + g[2, w] * D[2, i, J, w] + g[3, w] * D[3, i, J, w]
+                else:
+                    for w in range(W):
+                        fc = Fq[i, 0, w] * C[0, J, w] + Fq[i, 1, w] * C[1, J, w] + Fq[i, 2, w] * C[2, J, w]
+                        D[0, i, J, w] = 2.0 * Fq[i, J, w]
+                        D[1, i, J, w] = 2.0 * (I1[w] * Fq[i, J, w] - fc)
+                        D[2, i, J, w] = detF[w] * Fi[J, i, w]
+                        D[3, i, J, w] = 2.0 * fn[i, w] * n0w[J, w]
+                        P[i, J, w] = (g[0, w] * D[0, i, J, w] + g[1, w] * D[1, i, J, w]
+                                      + g[2, w] * D[2, i, J, w]
+                                      + g[3, w] * D[3, i, J, w])
+        for a in range(8):
+            for i in range(3):
+                r = 3 * a + i
                 for w in range(W):
-                    A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
-                                        + E[3, i, J, w] * D[3, k, L, w]
+                    d0, d1, d2 = dN[q, a, 0, w], dN[q, a, 1, w], dN[q, a, 2, w]
+                    fe[r, w] += wqq[w] * (P[i, 0, w] * d0 + P[i, 1, w] * d1 + P[i, 2, w] * d2)
+                    G[r, w] += wqq[w] * (D[2, i, 0, w] * d0 + D[2, i, 1, w] * d1 + D[2, i, 2, w] * d2)
+
+    return gauss_point_lanes
+
+
+def _gauss_tangent_function(shipped_only: bool):
+    """:func:`gauss_tangent_lanes` compiled for any lane group, or (``shipped_only``) for lane
+    groups of the shipped model alone (the general path pruned, as in
+    :func:`_gauss_point_function`)."""
+    SHIPPED_ONLY = shipped_only
+
+    @njit(nogil=True, cache=True, error_model="numpy", pipeline_class=_DisjointArgsCompiler)
+    def gauss_tangent_lanes(q, W, shipped, Fw, C, g, H, D, E, A, T, Ke, dN, wq, n0w, s):
+        """Gauss point ``q``'s share of the element matrices Ke (upper block triangle) of the lanes
+        of :func:`element_lanes`, from what :func:`gauss_point_lanes` left in D, g, H (and C, I1 for
+        laws other than the shipped one): the material tangent A (9 x 9, its 45 entries with
+        3 i + J <= 3 k + L, the rest mirrored), then B^T A B."""
+        Fq = Fw[q]
+        detF, I1, ij = s[2], s[6], s[11]
+        wqq = wq[q]
+        # A = sum_ab H_ab D_a (x) D_b + sum_a g_a d2 I_a / dF2
+        if SHIPPED_ONLY or shipped:
+            for i in range(3):
+                for J in range(3):
+                    for w in range(W):
+                        E[0, i, J, w] = H[0, 0, w] * D[0, i, J, w] + H[2, 0, w] * D[2, i, J, w]
+                        E[2, i, J, w] = H[0, 2, w] * D[0, i, J, w] + H[2, 2, w] * D[2, i, J, w]
+                        E[3, i, J, w] = H[3, 3, w] * D[3, i, J, w]
+        else:
+            for b in range(4):
+                for i in range(3):
+                    for J in range(3):
+                        for w in range(W):
+                            E[b, i, J, w] = (H[0, b, w] * D[0, i, J, w] + H[1, b, w] * D[1, i, J, w]
+                                             + H[2, b, w] * D[2, i, J, w] + H[3, b, w] * D[3, i, J, w])
+        for w in range(W):
+            ij[w] = 1.0 / detF[w]
+        # A has major symmetry, A[i, J, k, L] = A[k, L, i, J] (H is symmetric): the 45 entries
+        # with 3 i + J <= 3 k + L are computed, the other 36 copied
+        for iJ in range(9):
+            i, J = iJ // 3, iJ % 3
+            for kL in range(iJ, 9):
+                k, L = kL // 3, kL % 3
+                if SHIPPED_ONLY or shipped:
+                    for w in range(W):
+                        A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[2, i, J, w] * D[2, k, L, w]
+                                            + E[3, i, J, w] * D[3, k, L, w]
+                                            + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
+                                                                 - D[2, i, L, w] * D[2, k, J, w]))
+                    if i == k:
+                        for w in range(W):
+                            A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                        if J == L:
+                            for w in range(W):
+                                A[i, J, k, L, w] += 2.0 * g[0, w]
+                    if kL != iJ:
+                        for w in range(W):
+                            A[k, L, i, J, w] = A[i, J, k, L, w]
+                    continue
+                for w in range(W):
+                    A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
+                                        + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
                                         + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                             - D[2, i, L, w] * D[2, k, J, w]))
+                                                             - D[2, i, L, w] * D[2, k, J, w])
+                                        + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
+                                                           - Fq[i, L, w] * Fq[k, J, w]))
+                if J == L:
+                    for w in range(W):
+                        A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w]
+                                                             + Fq[i, 1, w] * Fq[k, 1, w]
+                                                             + Fq[i, 2, w] * Fq[k, 2, w])
                 if i == k:
                     for w in range(W):
-                        A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w]
+                        A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
                     if J == L:
                         for w in range(W):
-                            A[i, J, k, L, w] += 2.0 * g[0, w]
+                            A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
                 if kL != iJ:
                     for w in range(W):
                         A[k, L, i, J, w] = A[i, J, k, L, w]
-                continue
-            for w in range(W):
-                A[i, J, k, L, w] = (E[0, i, J, w] * D[0, k, L, w] + E[1, i, J, w] * D[1, k, L, w]
-                                    + E[2, i, J, w] * D[2, k, L, w] + E[3, i, J, w] * D[3, k, L, w]
-                                    + g[2, w] * ij[w] * (D[2, i, J, w] * D[2, k, L, w]
-                                                         - D[2, i, L, w] * D[2, k, J, w])
-                                    + 2.0 * g[1, w] * (2.0 * Fq[k, L, w] * Fq[i, J, w]
-                                                       - Fq[i, L, w] * Fq[k, J, w]))
-            if J == L:
-                for w in range(W):
-                    A[i, J, k, L, w] -= 2.0 * g[1, w] * (Fq[i, 0, w] * Fq[k, 0, w]
-                                                         + Fq[i, 1, w] * Fq[k, 1, w]
-                                                         + Fq[i, 2, w] * Fq[k, 2, w])
-            if i == k:
-                for w in range(W):
-                    A[i, J, k, L, w] += 2.0 * g[3, w] * n0w[J, w] * n0w[L, w] - 2.0 * g[1, w] * C[J, L, w]
-                if J == L:
-                    for w in range(W):
-                        A[i, J, k, L, w] += 2.0 * g[0, w] + 2.0 * g[1, w] * I1[w]
-            if kL != iJ:
-                for w in range(W):
-                    A[k, L, i, J, w] = A[i, J, k, L, w]
-    for a in range(8):
-        for i in range(3):
-            for k in range(3):
-                for L in range(3):
-                    for w in range(W):
-                        T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w]
-                                                     + dN[q, a, 1, w] * A[i, 1, k, L, w]
-                                                     + dN[q, a, 2, w] * A[i, 2, k, L, w])
-    for a in range(8):
-        for b in range(a, 8):
+        for a in range(8):
             for i in range(3):
                 for k in range(3):
-                    for w in range(W):
-                        Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
-                                                        + T[a, i, k, 1, w] * dN[q, b, 1, w]
-                                                        + T[a, i, k, 2, w] * dN[q, b, 2, w])
+                    for L in range(3):
+                        for w in range(W):
+                            T[a, i, k, L, w] = wqq[w] * (dN[q, a, 0, w] * A[i, 0, k, L, w]
+                                                         + dN[q, a, 1, w] * A[i, 1, k, L, w]
+                                                         + dN[q, a, 2, w] * A[i, 2, k, L, w])
+        for a in range(8):
+            for b in range(a, 8):
+                for i in range(3):
+                    for k in range(3):
+                        for w in range(W):
+                            Ke[3 * a + i, 3 * b + k, w] += (T[a, i, k, 0, w] * dN[q, b, 0, w]
+                                                            + T[a, i, k, 1, w] * dN[q, b, 1, w]
+                                                            + T[a, i, k, 2, w] * dN[q, b, 2, w])
+
+    return gauss_tangent_lanes
+
+
+gauss_point_lanes = _gauss_point_function(False)
+gauss_point_lanes_shipped = _gauss_point_function(True)
+gauss_tangent_lanes = _gauss_tangent_function(False)
+gauss_tangent_lanes_shipped = _gauss_tangent_function(True)
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
@@ -729,15 +752,20 @@ def _first_class_functions():
 
 
 @functools.cache
-def kernel_functions() -> KernelFunctions:
+def kernel_functions(shipped_only: bool = False) -> KernelFunctions:
     """:class:`KernelFunctions` of this process, its functions compiled (or loaded from numba's
     cache) for their signatures on the first call and held as their addresses (numba's
     ``CompileResultWAP``); they release no exception (``error_model="numpy"``), as a function
-    called through its address cannot pass one on."""
+    called through its address cannot pass one on. ``shipped_only``: the Gauss-point functions
+    compiled for the shipped model alone (:func:`gauss_point_lanes_shipped`,
+    :func:`gauss_tangent_lanes_shipped`), which a problem of the shipped model calls; the general
+    ones compile on the first call that needs them."""
     ptrs = []
     for name in ("element_lanes", "gauss_kinematics_lanes", "gauss_point_lanes", "gauss_tangent_lanes"):
+        if shipped_only and name in ("gauss_point_lanes", "gauss_tangent_lanes"):
+            name += "_shipped"
         compile_kernel_part(name)
-        ptrs.append(CompileResultWAP(globals()[name].overloads[globals()[KERNEL_PARTS[name]].args]))
+        ptrs.append(CompileResultWAP(globals()[name].overloads[globals()[_PART_SIGNATURES[name]].args]))
     with _first_class_functions():
         return KernelFunctions(*ptrs)
 
@@ -754,23 +782,32 @@ def _chunk_loop(inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data)
                                  f"(e.g. lm_new with lm_old)")
     if np.may_share_memory(lm_new, gp_out):
         raise ValueError("element kernel outputs lm_new and gp_out must not share memory")
-    chunk_loop_dispatcher()(kernel_functions(), *inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data)
+    mat_law, fib_mode, vol_mode = inputs[9], inputs[17], inputs[18]
+    shipped_only = vol_mode == 0 and fib_mode == 2 and bool((mat_law == 0).all())   # every lane group shipped
+    chunk_loop_dispatcher()(kernel_functions(shipped_only), *inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta,
+                            slot, data)
 
 
-#: the kernel's separately compiled functions and their signatures (:mod:`fullfem.fe.warmup`
-#: compiles them in parallel processes)
-KERNEL_PARTS = {"gauss_tangent_lanes": "TANGENT_SIGNATURE", "element_lanes": "LANES_SIGNATURE",
-                "gauss_point_lanes": "POINT_SIGNATURE", "gauss_kinematics_lanes": "KINEMATICS_SIGNATURE",
-                "chunk_loop": "CHUNK_LOOP_SIGNATURE"}
+# every separately compiled function of the kernel and its signature
+_PART_SIGNATURES = {"gauss_tangent_lanes_shipped": "TANGENT_SIGNATURE", "element_lanes": "LANES_SIGNATURE",
+                    "gauss_point_lanes_shipped": "POINT_SIGNATURE", "gauss_kinematics_lanes": "KINEMATICS_SIGNATURE",
+                    "chunk_loop": "CHUNK_LOOP_SIGNATURE", "gauss_point_lanes": "POINT_SIGNATURE",
+                    "gauss_tangent_lanes": "TANGENT_SIGNATURE"}
+#: the kernel's separately compiled functions that a problem of the shipped model calls, and their
+#: signatures (:mod:`fullfem.fe.warmup` compiles them in parallel processes; the general
+#: Gauss-point functions compile on first use)
+KERNEL_PARTS = {k: v for k, v in list(_PART_SIGNATURES.items())[:5]}
 
 
 def compile_kernel_part(name: str) -> None:
-    """Compile one of :data:`KERNEL_PARTS` for its signature (or load it from numba's cache)."""
+    """Compile one of the kernel's functions (:data:`KERNEL_PARTS`, or the general
+    :func:`gauss_point_lanes`, :func:`gauss_tangent_lanes`) for its signature (or load it from
+    numba's cache)."""
     if name == "chunk_loop":
         chunk_loop_dispatcher()
     else:
         with _first_class_functions():
-            globals()[name].compile(globals()[KERNEL_PARTS[name]].args)
+            globals()[name].compile(globals()[_PART_SIGNATURES[name]].args)
 
 
 def _chunk_loop_impl(fns, X, conn, u, dn_ref, chunk_ptr, chunks, colour_ptr, lanes, mat_of, mat_law, mat_par,

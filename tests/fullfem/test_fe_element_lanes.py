@@ -77,8 +77,10 @@ def test_shipped_model_path_equals_the_general_path_bit_for_bit(want_K):
     """A lane group whose elements all have the SPEC matrix, with mean dilatation and the full
     fibre stretch (the shipped model), evaluates its point functions without the per-lane law
     dispatch (``_spec_full_point_lanes``); one element of another law sends the group down the
-    general path. The SPEC elements' results are the same bit for bit either way (inverted
-    element, fibre and fibre-free elements, varied CE states included)."""
+    general path. All SPEC, the call runs the Gauss-point functions compiled for the shipped model
+    alone (``gauss_point_lanes_shipped``); with the other law, the general ones. The SPEC
+    elements' results are the same bit for bit either way (inverted element, fibre and
+    fibre-free elements, varied CE states included)."""
     b = mixed_block(1)
     ne = b["conn"].shape[0]
     law = np.array([m.law for m in MATS])

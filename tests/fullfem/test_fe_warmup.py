@@ -18,15 +18,16 @@ def test_a_part_another_process_holds_is_waited_for_then_loaded(tmp_path, monkey
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     calls = []
     monkeypatch.setattr(element, "compile_kernel_part", lambda name: calls.append(name))
-    held = open(tmp_path / f"{warmup.LOCK_NAME}.gauss_point_lanes", "a")
+    part = list(element.KERNEL_PARTS)[2]                   # one in the middle
+    held = open(tmp_path / f"{warmup.LOCK_NAME}.{part}", "a")
     fcntl.flock(held, fcntl.LOCK_EX)
     release = threading.Timer(0.3, held.close)             # the other process finishes its compile
     release.start()
     mine = warmup.compile_kernel_parts()
     release.join()
-    others = [n for n in element.KERNEL_PARTS if n != "gauss_point_lanes"]
+    others = [n for n in element.KERNEL_PARTS if n != part]
     assert mine == others
-    assert calls == others + ["gauss_point_lanes"]         # its part loaded after its lock was free
+    assert calls == others + [part]                        # its part loaded after its lock was free
 
 
 def test_alone_every_part_is_compiled_here_in_order(tmp_path, monkeypatch):

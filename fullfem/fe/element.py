@@ -509,8 +509,9 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
     that share a slot out of concurrent calls); the GIL is released. Arguments as in
     :func:`element_loop`, :func:`element_scatter_loop` and :func:`element_one` (``fib_mode``
     applies where ``fib_of[e] >= 0``); ``kinematics_fn``, ``point_fn``, ``tangent_fn``:
-    :func:`gauss_kinematics_lanes`, :func:`gauss_point_lanes` and :func:`gauss_tangent_lanes`,
-    called through function pointers (:data:`KINEMATICS_SIGNATURE`, :data:`POINT_SIGNATURE`,
+    :func:`gauss_kinematics_lanes`, :func:`gauss_point_lanes` and :func:`gauss_tangent_lanes`
+    (or their ``_shipped`` variants, for lane groups of the shipped model only), called through
+    function pointers (:data:`KINEMATICS_SIGNATURE`, :data:`POINT_SIGNATURE`,
     :data:`TANGENT_SIGNATURE`).
 
     Every caller calls this one compiled function through a function pointer

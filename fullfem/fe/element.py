@@ -50,7 +50,12 @@ N_GP_OUT = 3
 # element_lanes evaluates W elements at once, W the trailing (lane) axis of its work arrays: every
 # tensor operation has an innermost loop over the lanes, which LLVM turns into vector
 # instructions. W is read from the arrays at run time on purpose: with a compile-time trip count
-# LLVM unrolls the lane loops fully and then leaves them scalar. The matrix-law and CE point
+# LLVM unrolls the lane loops fully and then leaves them scalar. The node and axis loops around
+# them in element_lanes' tangent loops and the kinematics take their trip counts (24, 8, 3) from
+# the arrays too: LLVM then does not unroll the nests into copies of the vectorised lane loop,
+# which cost compile time (element_lanes 4.6 -> 4.0 s, kinematics 1.5 -> 1.0 s from an empty
+# cache) and no run time (source bundle and fibre tangents level in alternating runs). The point
+# and tangent functions keep their constant loops: there the unrolled nests ran about 3 % faster. The matrix-law and CE point
 # functions are called lane by lane; a lane group of the shipped model only (SPEC matrix, mean
 # dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
 # vectors (:func:`_spec_full_point_lanes`, the same operations): source bundle, two threads, a
@@ -233,25 +238,26 @@ def gauss_kinematics_lanes(q, W, dn_ref, xe, ue, jac, ijac, wq, dN, Fw, s, st):
     determinant (the point's weight, into wq[q]), the spatial shape gradients dN[q], F (Fw[q]) and
     det F (s[2]), the element volumes V (s[0]) and v (s[1]) summed; st[w] = 1 where det F <= 0."""
     V, v, detF = s[0], s[1], s[2]
-    for i in range(3):
-        for j in range(3):
+    n8, n3 = dn_ref.shape[1], dn_ref.shape[2]     # 8 nodes, 3 axes, read at run time: no unrolled loop nests
+    for i in range(n3):
+        for j in range(n3):
             for w in range(W):
                 jac[i, j, w] = 0.0
-            for a in range(8):
+            for a in range(n8):
                 d = dn_ref[q, a, j]
                 for w in range(W):
                     jac[i, j, w] += xe[a, i, w] * d
     _inv3_lanes(jac, ijac, wq[q])
-    for a in range(8):
+    for a in range(n8):
         d0, d1, d2 = dn_ref[q, a, 0], dn_ref[q, a, 1], dn_ref[q, a, 2]
-        for J in range(3):
+        for J in range(n3):
             for w in range(W):
                 dN[q, a, J, w] = d0 * ijac[0, J, w] + d1 * ijac[1, J, w] + d2 * ijac[2, J, w]
-    for i in range(3):
-        for J in range(3):
+    for i in range(n3):
+        for J in range(n3):
             for w in range(W):
                 Fw[q, i, J, w] = 1.0 if i == J else 0.0
-            for a in range(8):
+            for a in range(n8):
                 for w in range(W):
                     Fw[q, i, J, w] += ue[a, i, w] * dN[q, a, J, w]
     _det3_lanes(Fw[q], detF)        # (F's inverse is formed in pass 2)
@@ -580,9 +586,10 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
                 for w in range(W):
                     fe[r, w] = 0.0
                     G[r, w] = 0.0
+            nd = G.shape[0]                    # 24, read at run time: LLVM does not unroll these loops
             if want_K:                         # only the upper block triangle is accumulated and read
-                for r in range(24):
-                    for c in range(r // 3 * 3, 24):
+                for r in range(nd):
+                    for c in range(r // 3 * 3, nd):
                         for w in range(W):
                             Ke[r, c, w] = 0.0
             for q in range(8):      # pass 2, through function pointers (compiled once, on their own)
@@ -594,12 +601,12 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
             if want_K and vol_mode == 0:
                 for w in range(W):
                     ij[w] = d2U[w] / V[w]
-                for r in range(24):
-                    for c in range(r // 3 * 3, 24):
+                for r in range(nd):
+                    for c in range(r // 3 * 3, nd):
                         for w in range(W):
                             Ke[r, c, w] += ij[w] * G[r, w] * G[c, w]
             if want_K:                         # diagonal blocks: the lower triangle mirrored (exact symmetry)
-                for a in range(8):
+                for a in range(nd // 3):
                     for i in range(3):
                         for k in range(i + 1, 3):
                             for w in range(W):

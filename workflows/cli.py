@@ -75,8 +75,8 @@ OPENBLAS_NUM_THREADS (default 1).
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
     ap.add_argument("--preset", choices=["quick", "paper", "paper_window"], default=None,
                     help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, the window study on "
-                         "the coarse bundle, about 20-30 s on 2 cores (serial) with a warm numba cache, about 45 s on the "
-                         "first run, which compiles it (default); "
+                         "the coarse bundle, about 20-30 s on 2 cores (serial) with a warm numba cache, "
+                         "about 40-45 s on the first run, which compiles it (default); "
                          "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 50 ms "
                          "clamps with 2 ms steps: SPEC 8's rule, the coarsest step that moves no headline "
                          "quantity by more than 0.2 %% against half of it; 5 slack steps), "

@@ -55,9 +55,9 @@ N_GP_OUT = 3
 # the arrays too: LLVM then does not unroll the nests into copies of the vectorised lane loop,
 # which cost compile time (element_lanes 4.6 -> 4.0 s, kinematics 1.5 -> 1.0 s from an empty
 # cache) and no run time (source bundle and fibre tangents level in alternating runs). The point
-# and tangent functions keep their constant loops: there the unrolled nests ran about 3 % faster. The matrix-law and CE point
-# functions are called lane by lane; a lane group of the shipped model only (SPEC matrix, mean
-# dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
+# and tangent functions keep their constant loops: there the unrolled nests ran about 3 % faster.
+# The matrix-law and CE point functions are called lane by lane; a lane group of the shipped model
+# only (SPEC matrix, mean dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
 # vectors (:func:`_spec_full_point_lanes`, the same operations): source bundle, two threads, a
 # residual 18.9-19.3 against 26.5-27.8 ms, a tangent 64-67 against 74-76 ms (kernel alone). Such a
 # group also leaves out of dI/dF, P, E and A the terms that are exact zeros there (g[1], row and
@@ -790,7 +790,7 @@ def _chunk_loop(inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data)
                                  f"(e.g. lm_new with lm_old)")
     if np.may_share_memory(lm_new, gp_out):
         raise ValueError("element kernel outputs lm_new and gp_out must not share memory")
-    mat_law, fib_mode, vol_mode = inputs[9], inputs[17], inputs[18]
+    mat_law, fib_mode, vol_mode = inputs[9], inputs[17], inputs[18]    # (the order of _as_lanes_types)
     shipped_only = vol_mode == 0 and fib_mode == 2 and bool((mat_law == 0).all())   # every lane group shipped
     chunk_loop_dispatcher()(kernel_functions(shipped_only), *inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta,
                             slot, data)

@@ -80,7 +80,7 @@ def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
                          "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 50 ms "
                          "clamps with 2 ms steps: SPEC 8's rule, the coarsest step that moves no headline "
                          "quantity by more than 0.2 %% against half of it; 5 slack steps), "
-                         "about 4 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
+                         "about 3-4 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
                          "paper_window: the paper meshes with 100 ms clamps and 1 ms steps, plus the window "
                          "study's 0.3 s source-resolution bundle clamps, about 40 min "
                          "(bundle_window_study.csv; quick runs it on its coarse bundle)")

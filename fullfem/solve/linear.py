@@ -421,6 +421,10 @@ class LUSeed:
     n: int
 
 
+REFINE_CYCLES = 2   # GMRES restarts on the true residual before ReusedLUSolver's direct fallback
+ROUNDOFF_FLOOR_FACTOR = 10.0   # a restarted solve within this factor of its tolerance is at its roundoff floor
+
+
 class ReusedLUSolver(LinearSolver):
     """Lazily refactored LU: the last factorisation preconditions GMRES on the next tangents.
 
@@ -628,11 +632,37 @@ class ReusedLUSolver(LinearSolver):
             self._double_sizes.add(n)
             self._factor(K, near_null, np.float64)
             x, ok = self._krylov(K, b, tol)
+        if not ok and np.all(np.isfinite(x)):
+            x, ok = self._restarted(K, b, x, tol)
         if ok:
             self._baseline_its = max(2, self.last_iterations)     # the fresh factors' count
             return x
         self._lu = None
         return SuperLUSolver().solve(K, b, tol, near_null)
+
+    def _restarted(self, K, b, x, tol, cycles: int = REFINE_CYCLES):
+        """Up to ``cycles`` more GMRES cycles on the true residual of ``x`` (restarted GMRES,
+        on the fresh factors), before the robust direct solve. Converged when the true residual
+        meets ``tol``, or comes within :data:`ROUNDOFF_FLOOR_FACTOR` of it: at an accurate
+        tolerance (1e-10, Newton's accurate retry) an ill-conditioned tangent's true residual
+        stops at its roundoff floor just above it. Measured on the 20 x 20 x 200 passive block's
+        first step: fresh float32 factors 1.87e-10, float64 1.38e-10, restarted 1.18e-10, and
+        the SuperLU solve that followed 3.44e-10, in 90 s of the step's 156-167 s. Returns
+        (x, converged)."""
+        nb = float(np.linalg.norm(b))
+        nr = float(np.linalg.norm(b - matvec(K, x)))
+        for _ in range(cycles):
+            if not nr > 1.01 * tol * nb:
+                return x, True
+            dx, its = fgmres(lambda v: matvec(K, v), self._lu.solve, b - matvec(K, x), min(0.5, tol * nb / nr),
+                             self.max_krylov)
+            self.last_iterations += its
+            self.n_krylov_iterations += its
+            if not np.all(np.isfinite(dx)):
+                break
+            x = x + dx
+            nr = float(np.linalg.norm(b - matvec(K, x)))
+        return x, bool(nr <= 1.01 * ROUNDOFF_FLOOR_FACTOR * tol * nb)
 
 
 LINEAR_SOLVERS = {"superlu": SuperLUSolver, "superlu_sym": SuperLUSolver, "lu_reuse": ReusedLUSolver, "amg": AMGSolver, "pardiso": PardisoSolver, "auto": AutoSolver}

@@ -179,3 +179,52 @@ def test_parallel_csr_matvec_equals_scipy_bit_for_bit():
     assert np.array_equal(matvec(K, x), K @ x)
     small = K[:200, :200].tocsr()
     assert small.nnz < PARALLEL_MIN_NNZ and np.array_equal(matvec(small, x[:200]), small @ x[:200])
+
+
+def test_a_fresh_lu_short_of_the_tolerance_restarts_gmres_before_the_direct_fallback(monkeypatch):
+    """When GMRES on fresh factors stops short of the tolerance on the true residual (its own
+    estimate met it: an ill-conditioned tangent at Newton's accurate tolerance), the solver
+    restarts GMRES on the true residual before falling back to the direct SuperLU solve (which
+    took 90 s on the 20 x 20 x 200 passive block, for a residual 3x worse than GMRES's); a solve
+    that stays far from the tolerance still falls back."""
+    import fullfem.solve.linear as L
+    K, nn = block_tangent()
+    b = np.random.default_rng(7).standard_normal(K.shape[0])
+    r = L.ReusedLUSolver(single_min_eq=10 ** 9)              # float64 factors
+    first = L.ReusedLUSolver._krylov
+
+    def short(self, K_, b_, tol):                              # one cycle that stops short
+        x, ok = first(self, K_, b_, 1e3 * tol)
+        return x, False
+
+    monkeypatch.setattr(L.ReusedLUSolver, "_krylov", short)
+    monkeypatch.setattr(L.SuperLUSolver, "solve", lambda *a, **k: pytest.fail("direct fallback used"))
+    x = r.solve(K, b, 1e-10, nn)
+    assert np.linalg.norm(K @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+    assert r._lu is not None                                   # the factors are kept for the next solves
+
+    calls = []
+    monkeypatch.setattr(L.ReusedLUSolver, "_restarted", lambda self, K_, b_, x_, tol: (x_, False))
+    monkeypatch.setattr(L.SuperLUSolver, "solve", lambda self, K_, b_, tol, nn_=None: calls.append(1) or b_ * 0.0)
+    L.ReusedLUSolver(single_min_eq=10 ** 9).solve(K, b, 1e-10, nn)
+    assert calls == [1]                                        # no refinement: the direct solve decides
+
+
+def test_a_residual_at_the_roundoff_floor_just_above_the_tolerance_is_accepted():
+    """After its restarts a solve within ROUNDOFF_FLOOR_FACTOR of the tolerance is converged (an
+    ill-conditioned tangent's floor: the direct solve did no better there); further off it is
+    not, and the direct solve decides."""
+    import fullfem.solve.linear as L
+    from fullfem.solve.csr import matvec
+    K, nn = block_tangent()
+    rng = np.random.default_rng(8)
+    b = rng.standard_normal(K.shape[0])
+    x_exact = L.SuperLUSolver().solve(K, b, 1e-14, nn)
+    r = L.ReusedLUSolver(single_min_eq=10 ** 9)
+    r.solve(K, b, 1e-10, nn)                                  # factors to restart on
+    e = rng.standard_normal(K.shape[0])
+    e *= 1e-10 * np.linalg.norm(b) / np.linalg.norm(matvec(K, e))
+    for scale, accepted in ((5.0, True), (50.0, False)):
+        x = x_exact + scale * e                                # true residual about scale x tol
+        _, ok = r._restarted(K, b, x, 1e-10, cycles=0)
+        assert ok is accepted, scale

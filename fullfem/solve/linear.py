@@ -626,7 +626,9 @@ class ReusedLUSolver(LinearSolver):
         # the fresh LU (small pivot threshold) is checked too and refined by GMRES if needed;
         # float32 factors that cannot reach the tolerance (an ill-conditioned tangent: a slender
         # body's soft modes) are redone in float64, from then on for this size; if even that
-        # fails (unsuitable diagonal pivots), the robust direct solve decides
+        # falls short, GMRES restarts on the true residual (a residual at its roundoff floor,
+        # within ROUNDOFF_FLOOR_FACTOR of the tolerance, is accepted); beyond that (unsuitable
+        # diagonal pivots) the robust direct solve decides
         x, ok = self._krylov(K, b, tol)
         if not ok and self.last_dtype == "float32":
             self._double_sizes.add(n)

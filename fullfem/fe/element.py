@@ -768,10 +768,10 @@ def kernel_functions(shipped_only: bool = False) -> KernelFunctions:
     compiled for the shipped model alone (:func:`gauss_point_lanes_shipped`,
     :func:`gauss_tangent_lanes_shipped`), which a problem of the shipped model calls; the general
     ones compile on the first call that needs them."""
+    variant = "_shipped" if shipped_only else ""
     ptrs = []
-    for name in ("element_lanes", "gauss_kinematics_lanes", "gauss_point_lanes", "gauss_tangent_lanes"):
-        if shipped_only and name in ("gauss_point_lanes", "gauss_tangent_lanes"):
-            name += "_shipped"
+    for name in ("element_lanes", "gauss_kinematics_lanes", "gauss_point_lanes" + variant,
+                 "gauss_tangent_lanes" + variant):
         compile_kernel_part(name)
         ptrs.append(CompileResultWAP(globals()[name].overloads[globals()[_PART_SIGNATURES[name]].args]))
     with _first_class_functions():
@@ -796,15 +796,14 @@ def _chunk_loop(inputs, fe, Ke, e_K0, lm_new, gp_out, status, theta, slot, data)
                             slot, data)
 
 
-# every separately compiled function of the kernel and its signature
-_PART_SIGNATURES = {"gauss_tangent_lanes_shipped": "TANGENT_SIGNATURE", "element_lanes": "LANES_SIGNATURE",
-                    "gauss_point_lanes_shipped": "POINT_SIGNATURE", "gauss_kinematics_lanes": "KINEMATICS_SIGNATURE",
-                    "chunk_loop": "CHUNK_LOOP_SIGNATURE", "gauss_point_lanes": "POINT_SIGNATURE",
-                    "gauss_tangent_lanes": "TANGENT_SIGNATURE"}
 #: the kernel's separately compiled functions that a problem of the shipped model calls, and their
 #: signatures (:mod:`fullfem.fe.warmup` compiles them in parallel processes; the general
 #: Gauss-point functions compile on first use)
-KERNEL_PARTS = {k: v for k, v in list(_PART_SIGNATURES.items())[:5]}
+KERNEL_PARTS = {"gauss_tangent_lanes_shipped": "TANGENT_SIGNATURE", "element_lanes": "LANES_SIGNATURE",
+                "gauss_point_lanes_shipped": "POINT_SIGNATURE", "gauss_kinematics_lanes": "KINEMATICS_SIGNATURE",
+                "chunk_loop": "CHUNK_LOOP_SIGNATURE"}
+# every separately compiled function of the kernel and its signature
+_PART_SIGNATURES = {**KERNEL_PARTS, "gauss_point_lanes": "POINT_SIGNATURE", "gauss_tangent_lanes": "TANGENT_SIGNATURE"}
 
 
 def compile_kernel_part(name: str) -> None:

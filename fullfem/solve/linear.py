@@ -652,18 +652,19 @@ class ReusedLUSolver(LinearSolver):
         the SuperLU solve that followed 3.44e-10, in 90 s of the step's 156-167 s. Returns
         (x, converged)."""
         nb = float(np.linalg.norm(b))
-        nr = float(np.linalg.norm(b - matvec(K, x)))
+        r = b - matvec(K, x)                   # the true residual, one product per cycle
+        nr = float(np.linalg.norm(r))
         for _ in range(cycles):
             if not nr > 1.01 * tol * nb:
                 return x, True
-            dx, its = fgmres(lambda v: matvec(K, v), self._lu.solve, b - matvec(K, x), min(0.5, tol * nb / nr),
-                             self.max_krylov)
+            dx, its = fgmres(lambda v: matvec(K, v), self._lu.solve, r, min(0.5, tol * nb / nr), self.max_krylov)
             self.last_iterations += its
             self.n_krylov_iterations += its
             if not np.all(np.isfinite(dx)):
                 break
             x = x + dx
-            nr = float(np.linalg.norm(b - matvec(K, x)))
+            r = b - matvec(K, x)
+            nr = float(np.linalg.norm(r))
         return x, bool(nr <= 1.01 * ROUNDOFF_FLOOR_FACTOR * tol * nb)
 
 

@@ -33,6 +33,16 @@ import numpy as np
 import scipy.sparse as sp
 
 MTYPE_REAL_SYMMETRIC_INDEFINITE = -2
+# Pivots of the LDL^T factorisation (``iparm[20]``): 0 1x1 diagonal pivots, 1 Bunch-Kaufman 1x1 and
+# 2x2 pivots. PARDISO pivots only within supernodes and perturbs pivots below 1e-8 ||A|| either way
+# (``iparm[9]``); the factors precondition GMRES, which refines them (lu_reuse). Measured with 1x1
+# against Bunch-Kaufman: the 'source' bundle's clamp tangent (76k equations, float32, one MKL
+# thread) refactors in 2.62 against 2.83 s (medians of 3) with the same fill (66.1M entries); its
+# p = 0.05 clamp under the paper preset's conditions takes 44.8 against 48.5 s
+# (benchmarks/release_policy.py, medians of 2), the force-velocity curve of
+# benchmarks/bundle_bench.py 98.0 against 102.1 s (2 cores, medians of 2), with the same
+# factorisation counts and velocities; the quick reference tables are unchanged.
+PIVOTING = 0
 
 
 class PardisoError(RuntimeError):
@@ -73,7 +83,7 @@ def _iparm(single: bool) -> np.ndarray:
     iparm[10] = 0           # no scaling and no weighted matching: the analysis depends on
     iparm[12] = 0           # the sparsity pattern only, so it can be reused (measured: no perturbed pivots)
     iparm[17] = -1          # report the factor's nonzeros
-    iparm[20] = 1           # Bunch-Kaufman 1x1 and 2x2 pivots (symmetric indefinite)
+    iparm[20] = PIVOTING    # 1x1 diagonal pivots (see PIVOTING)
     iparm[27] = 1 if single else 0
     iparm[34] = 0           # one-based indices
     return iparm

@@ -204,3 +204,33 @@ def test_pardiso_upper_triangle_of_any_csr_and_of_the_same_index_arrays():
     assert not M.has_canonical_format
     h = PardisoLDL(M, reuse=g)
     assert rel(K, h.solve(b)) < 1e-10
+
+
+@pytest.mark.parametrize("pivoting", [0, 1], ids=["1x1", "bunch_kaufman"])
+def test_lu_reuse_solves_indefinite_systems_with_either_pivoting(monkeypatch, pivoting):
+    """The shipped 1x1 diagonal pivots (PIVOTING = 0) and Bunch-Kaufman's: a shifted tangent
+    with negative eigenvalues is factored exactly, and a saddle-point system with a zero
+    diagonal block (perturbed pivots) is still solved to 1e-10 by lu_reuse (GMRES refines)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    from fullfem.solve import pardiso
+    from fullfem.solve.linear import ReusedLUSolver, pardiso_available
+    if not pardiso_available():
+        pytest.skip("pypardiso not installed")
+    monkeypatch.setattr(pardiso, "PIVOTING", pivoting)
+    K, nn = block_tangent()
+    n = K.shape[0]
+    lam = np.sort(np.linalg.eigvalsh(K.toarray()))
+    shifted = sp.csr_matrix(K - 0.5 * (lam[2] + lam[3]) * sp.identity(n))     # three negative eigenvalues
+    B = sp.random(4, n, density=0.05, random_state=3, format="csr")
+    saddle = sp.csr_matrix(sp.bmat([[K, B.T], [B, sp.csr_matrix((4, 4))]]))
+    rng = np.random.default_rng(11)
+    for A in (shifted, saddle):
+        b = rng.standard_normal(A.shape[0])
+        if A is shifted:
+            f = pardiso.PardisoLDL(A)
+            assert f._an.iparm[20] == pivoting
+            assert np.linalg.norm(A @ f.solve(b) - b) <= 1e-9 * np.linalg.norm(b)
+        x = ReusedLUSolver(backend="pardiso").solve(A, b, 1e-10)
+        assert np.linalg.norm(A @ x - b) <= 1.01e-10 * np.linalg.norm(b)
+        np.testing.assert_allclose(x, spla.spsolve(A.tocsc(), b), rtol=0, atol=1e-7 * np.abs(x).max())

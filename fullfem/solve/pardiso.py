@@ -37,11 +37,12 @@ MTYPE_REAL_SYMMETRIC_INDEFINITE = -2
 # 2x2 pivots. PARDISO pivots only within supernodes and perturbs pivots below 1e-8 ||A|| either way
 # (``iparm[9]``); the factors precondition GMRES, which refines them (lu_reuse). Measured with 1x1
 # against Bunch-Kaufman: the 'source' bundle's clamp tangent (76k equations, float32, one MKL
-# thread) refactors in 2.62 against 2.83 s (medians of 3) with the same fill (66.1M entries); its
-# p = 0.05 clamp under the paper preset's conditions takes 44.8 against 48.5 s
-# (benchmarks/release_policy.py, medians of 2), the force-velocity curve of
-# benchmarks/bundle_bench.py 98.0 against 102.1 s (2 cores, medians of 2), with the same
-# factorisation counts and velocities; the quick reference tables are unchanged.
+# thread) refactors in 2.62 against 2.83 s (medians of 3) with the same fill (66.1M entries), no
+# perturbed pivots either way and the same float32 accuracy (8.1e-4 against 8.0e-4); its p = 0.05
+# clamp under the paper preset's conditions takes 44.8 against 48.5 s (benchmarks/release_policy.py,
+# medians of 2), the force-velocity curve of benchmarks/bundle_bench.py 98.3 and 97.7 against
+# 106.7 and 97.5 s (2 cores: within its noise), with the same factorisation counts and velocities;
+# the quick reference tables are unchanged.
 PIVOTING = 0
 
 

@@ -231,6 +231,8 @@ def test_lu_reuse_solves_indefinite_systems_with_either_pivoting(monkeypatch, pi
             f = pardiso.PardisoLDL(A)
             assert f._an.iparm[20] == pivoting
             assert np.linalg.norm(A @ f.solve(b) - b) <= 1e-9 * np.linalg.norm(b)
-        x = ReusedLUSolver(backend="pardiso").solve(A, b, 1e-10)
+        r = ReusedLUSolver(backend="pardiso")
+        x = r.solve(A, b, 1e-10)
+        assert isinstance(r._lu, pardiso.PardisoLDL)          # solved on its factors, no SuperLU fallback
         assert np.linalg.norm(A @ x - b) <= 1.01e-10 * np.linalg.norm(b)
         np.testing.assert_allclose(x, spla.spsolve(A.tocsc(), b), rtol=0, atol=1e-7 * np.abs(x).max())

@@ -8,7 +8,14 @@ against ~1e2 axially), the displacement error that follows is large and geometri
 nonlinear, and even exact Newton steps from there are cut to ~0.01 by the line search
 (relative residual stuck at 1.09e-6 from step 9). Newton now detects the stagnation and
 solves the step again with accurate linear solves (:func:`fullfem.solve.newton.newton`).
+
+Whether this block stalls depends on the preconditioner's round-off. It stalled with PARDISO's
+Bunch-Kaufman pivots, the shipped ones until the 1x1 pivots (``fullfem.solve.pardiso.PIVOTING``);
+with the 1x1 pivots its steps take at most 3 Newton iterations with or without the retry
+(measured on the 5 x 5 x 50 block). So the stall case runs with Bunch-Kaufman pivots
+(:func:`bunch_kaufman_pivots`), which reproduces it where pypardiso is installed.
 """
+import contextlib
 import numpy as np
 import pytest
 
@@ -24,6 +31,17 @@ from fullfem.solve.newton import ACCURATE_LINEAR_RTOL, newton
 # --nz 100 --grip free|rigid --solver pardiso``; SuperLU gives the same to 1e-10, and
 # ``stretch_block`` with "pardiso" at rtol 1e-10 the same to 2e-13)
 DIRECT_10x10x100 = {"free": 1724.6020318905776, "rigid": 1741.4108306289472}
+
+
+@contextlib.contextmanager
+def bunch_kaufman_pivots():
+    """PARDISO's Bunch-Kaufman 1x1 and 2x2 pivots inside the block (the stall's conditions)."""
+    from fullfem.solve import pardiso
+    shipped, pardiso.PIVOTING = pardiso.PIVOTING, 1
+    try:
+        yield
+    finally:
+        pardiso.PIVOTING = shipped
 
 
 def stretch_block(n, grip, solver, steps=10, stretch=1.1, retry=True, rtol=1e-8):
@@ -63,7 +81,10 @@ def test_auto_solver_converges_like_a_direct_solve(n, grip):
     assert max(r.iterations for r in recs) <= 6
     if (n, grip) == ((5, 50), "free"):
         # the case of the issue: some steps stagnate first and are solved again accurately
-        assert any(r.accurate_retry for r in recs)
+        with bunch_kaufman_pivots():
+            _, recs_bk = stretch_block(n, grip, "auto")
+        assert all(r.converged for r in recs_bk) and max(r.iterations for r in recs_bk) <= 6
+        assert any(r.accurate_retry for r in recs_bk)
     f_auto, recs = stretch_block(n, grip, "auto", rtol=1e-10)
     f_direct, _ = stretch_block(n, grip, "superlu", rtol=1e-10)
     np.testing.assert_allclose(f_auto, f_direct, rtol=1e-7)
@@ -91,11 +112,13 @@ def test_without_the_retry_the_free_block_stalls():
     11 instead of 4 on another, the same code: so the bound is twice the retry's count)."""
     from fullfem.solve.newton import ConvergenceError
     try:
-        _, recs = stretch_block((5, 50), "free", "auto", retry=False)
+        with bunch_kaufman_pivots():
+            _, recs = stretch_block((5, 50), "free", "auto", retry=False)
     except ConvergenceError as e:
         assert "did not converge" in str(e) or "line search" in str(e)
         return
-    _, recs_retry = stretch_block((5, 50), "free", "auto")
+    with bunch_kaufman_pivots():
+        _, recs_retry = stretch_block((5, 50), "free", "auto")
     assert max(r.iterations for r in recs) >= 2 * max(r.iterations for r in recs_retry)
 
 

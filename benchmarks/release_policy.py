@@ -18,7 +18,7 @@ Policies (``--policies``, comma-separated; default all):
 
 For each it prints and writes (JSON, default ``benchmarks/out/release_policy.json``) the clamp's
 wall time (medians over ``--repeats``; the policies alternate within a repeat), steps, Newton
-iterations, tangents, factorisations, GMRES iterations, assembly and solve time, the first
+iterations, factorisations, GMRES iterations, assembly and solve time (JSON), the first
 step's wall time and iterations, the slack Gauss points at the end and the steps where their set
 changed, the window velocity (0.02-0.05 s, L0/s) and its change against ``baseline``.
 
@@ -47,8 +47,6 @@ FRONT_DT_MIN_S = 2.5e-4
 
 def run_policy(policy: str, load: float, duration_s: float, dt_max_s: float) -> dict:
     """One clamp under ``policy`` in this process (called in the subprocess)."""
-    import numpy as np
-
     from fullfem.solve import pardiso
     from fullfem.specimen.bundle import bundle_specimen
     from fullfem.specimen.protocols import StepControl

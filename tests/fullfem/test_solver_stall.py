@@ -13,9 +13,8 @@ Whether this block stalls depends on the preconditioner's round-off. It stalled 
 Bunch-Kaufman pivots, the shipped ones until the 1x1 pivots (``fullfem.solve.pardiso.PIVOTING``);
 with the 1x1 pivots its steps take at most 3 Newton iterations with or without the retry
 (measured on the 5 x 5 x 50 block). So the stall case runs with Bunch-Kaufman pivots
-(:func:`bunch_kaufman_pivots`), which reproduces it where pypardiso is installed.
+(``PIVOTING = 1``, monkeypatched), which reproduces it where pypardiso is installed.
 """
-import contextlib
 import numpy as np
 import pytest
 
@@ -31,17 +30,6 @@ from fullfem.solve.newton import ACCURATE_LINEAR_RTOL, newton
 # --nz 100 --grip free|rigid --solver pardiso``; SuperLU gives the same to 1e-10, and
 # ``stretch_block`` with "pardiso" at rtol 1e-10 the same to 2e-13)
 DIRECT_10x10x100 = {"free": 1724.6020318905776, "rigid": 1741.4108306289472}
-
-
-@contextlib.contextmanager
-def bunch_kaufman_pivots():
-    """PARDISO's Bunch-Kaufman 1x1 and 2x2 pivots inside the block (the stall's conditions)."""
-    from fullfem.solve import pardiso
-    shipped, pardiso.PIVOTING = pardiso.PIVOTING, 1
-    try:
-        yield
-    finally:
-        pardiso.PIVOTING = shipped
 
 
 def stretch_block(n, grip, solver, steps=10, stretch=1.1, retry=True, rtol=1e-8):
@@ -72,7 +60,7 @@ def stretch_block(n, grip, solver, steps=10, stretch=1.1, retry=True, rtol=1e-8)
 
 @pytest.mark.parametrize("grip", ["free", "rigid"])
 @pytest.mark.parametrize("n", [(3, 30), (5, 50)])
-def test_auto_solver_converges_like_a_direct_solve(n, grip):
+def test_auto_solver_converges_like_a_direct_solve(n, grip, monkeypatch):
     """Newton's default tolerance (rtol 1e-8 of the Dirichlet predictor's residual, ~2e-3 nN
     here) leaves up to ~5e-6 of the force free along the soft modes, so the two solvers are
     compared at rtol 1e-10 (measured: 2e-8 apart); the stall case runs at the default."""
@@ -81,7 +69,9 @@ def test_auto_solver_converges_like_a_direct_solve(n, grip):
     assert max(r.iterations for r in recs) <= 6
     if (n, grip) == ((5, 50), "free"):
         # the case of the issue: some steps stagnate first and are solved again accurately
-        with bunch_kaufman_pivots():
+        from fullfem.solve import pardiso
+        with monkeypatch.context() as m:            # Bunch-Kaufman pivots: the stall's conditions
+            m.setattr(pardiso, "PIVOTING", 1)
             _, recs_bk = stretch_block(n, grip, "auto")
         assert all(r.converged for r in recs_bk) and max(r.iterations for r in recs_bk) <= 6
         assert any(r.accurate_retry for r in recs_bk)
@@ -104,21 +94,21 @@ def test_auto_solver_converges_on_the_fine_block(grip):
     assert f_auto[-1] == pytest.approx(DIRECT_10x10x100[grip], rel=1e-7)
 
 
-def test_without_the_retry_the_free_block_stalls():
+def test_without_the_retry_the_free_block_stalls(monkeypatch):
     """The regression the retry fixes: same block, stagnation check off -> Newton fails, or
     crawls to convergence through the line search. Which of the two depends on round-off
     (measured: the one-element-at-a-time kernel failed at step 9; the lane kernel, whose sums
     differ by ~1e-16, needs 15 iterations at step 8 instead of 3 with the retry on one machine,
     11 instead of 4 on another, the same code: so the bound is twice the retry's count)."""
+    from fullfem.solve import pardiso
     from fullfem.solve.newton import ConvergenceError
+    monkeypatch.setattr(pardiso, "PIVOTING", 1)             # Bunch-Kaufman pivots: the stall's conditions
     try:
-        with bunch_kaufman_pivots():
-            _, recs = stretch_block((5, 50), "free", "auto", retry=False)
+        _, recs = stretch_block((5, 50), "free", "auto", retry=False)
     except ConvergenceError as e:
         assert "did not converge" in str(e) or "line search" in str(e)
         return
-    with bunch_kaufman_pivots():
-        _, recs_retry = stretch_block((5, 50), "free", "auto")
+    _, recs_retry = stretch_block((5, 50), "free", "auto")
     assert max(r.iterations for r in recs) >= 2 * max(r.iterations for r in recs_retry)
 
 

@@ -260,6 +260,39 @@ class HillBundle:
             lo *= 4.0
         return brentq(f, lo, vmax, xtol=1e-15, rtol=1e-15, maxiter=500)
 
+    def steady_stress_at_L0(self, V_L0_per_s, activation=None):
+        """Steady bundle stress (kPa per total area) at shortening velocity V at L0, every unit's
+        SE at its steady length there (P_SE = P0 a f_l(lm) f_v(-(1+k) V) at fibre stretch 1);
+        the matrix and the ECM carry nothing at L0. A float for a scalar V, else an array. The
+        curve of :meth:`surrogate.batch.MuscleBatch.steady_stress` at length 1, which the
+        one-muscle exports are fitted to; the intrinsic curve (:mod:`surrogate.intrinsic`, the
+        tension of a ramp passing L0) lies within ~1.5 % of it: along the ramp f_l still changes.
+
+        Examples
+        --------
+        >>> from surrogate import load_parameter_set
+        >>> hb = HillBundle.from_types(load_parameter_set(), {"fast": 0.5, "slow": 0.5})
+        >>> round(hb.steady_stress_at_L0(0.0) / hb.isometric_stress(), 12)
+        1.0
+        """
+        a = self.activation_levels(activation)
+        V = np.asarray(V_L0_per_s, dtype=float)
+        out = np.zeros(V.shape)
+        for j, p in enumerate(self.P):
+            unit = np.vectorize(lambda v, aj=a[j], pj=p: hill.steady_unit(1.0, -v, aj, pj)[0])(V)
+            out = out + self.phi_total[j] * unit
+        return float(out) if out.ndim == 0 else out
+
+    def steady_velocity_at_L0(self, stress_kPa: float, activation=None) -> float:
+        """Shortening velocity (L0/s) at which :meth:`steady_stress_at_L0` equals ``stress_kPa``
+        (0 < stress < the isometric stress)."""
+        P_iso = self.isometric_stress(activation)
+        if not 0.0 < stress_kPa < P_iso:
+            raise ProtocolError(f"steady_velocity_at_L0: stress {stress_kPa!r} kPa must lie in (0, {P_iso:.6g}) kPa")
+        vmax = max(u.Vmax_L0_per_s for u in self.units)
+        return brentq(lambda v: self.steady_stress_at_L0(v, activation) - stress_kPa, 0.0, vmax,
+                      xtol=1e-14, rtol=1e-14, maxiter=500)
+
     def fv_curve(self, load_fractions: Sequence[float], activation=None) -> pd.DataFrame:
         """Steady force-velocity points, loads as fractions of the isometric stress."""
         lm, _ = self.isometric_state(activation)
@@ -410,6 +443,31 @@ class HillBundle:
         df = self._run(t, np.zeros(n), 1.0 - V_L0_per_s * t, self._held(n, activation), 1.0, lm0,
                        f"isovelocity V = {V_L0_per_s}")
         df.attrs.update(protocol="isovelocity", V_L0_per_s=V_L0_per_s, P_iso_kPa=P_iso)
+        return df
+
+    def ramp(self, V_L0_per_s: float, start_length_L0: float, duration_s: float, dt_s: float = 1e-4,
+             activation=None) -> pd.DataFrame:
+        """Isovelocity ramp of the intrinsic protocol (:mod:`surrogate.intrinsic`): shortening at
+        V (L0/s) from the isometric steady state at ``start_length_L0``.
+
+        Examples
+        --------
+        >>> from surrogate import load_parameter_set
+        >>> from surrogate.intrinsic import design_ramps, read_at_L0
+        >>> hb = HillBundle([load_parameter_set()["fast"]], [1.0])
+        >>> r = design_ramps(hb, loads=(0.3,))[0]
+        >>> df = hb.ramp(r.V_L0_per_s, r.start_length_L0, r.duration_s, 1e-3)
+        >>> round(read_at_L0(df) / hb.steady_stress_at_L0(r.V_L0_per_s), 4)   # passing L0, f_l still rising
+        0.9878
+        """
+        _positive(V_L0_per_s=V_L0_per_s, start_length_L0=start_length_L0, duration_s=duration_s, dt_s=dt_s)
+        lm0, _ = self.isometric_state(activation, start_length_L0)
+        t = np.arange(0.0, duration_s + 0.5 * dt_s, dt_s)
+        n = t.size
+        df = self._run(t, np.zeros(n), start_length_L0 - V_L0_per_s * t, self._held(n, activation),
+                       start_length_L0, lm0, f"ramp V = {V_L0_per_s}")
+        df.attrs.update(protocol="intrinsic_ramp", V_L0_per_s=V_L0_per_s, start_length_L0=start_length_L0,
+                        P_iso_kPa=self.isometric_stress(activation))
         return df
 
     def slack_test(self, dL_fraction: float, ramp_s: float = 1e-3, hold_s: float = 0.5,

@@ -1,17 +1,25 @@
 """Bundle parameter maps for whole-muscle use: interpolate ``bundle_maps.csv`` (vectorised).
 
 A map is a table on a regular grid of ``slow_area_fraction``, ``activation_fast``,
-``activation_slow`` and ``temperature_C`` holding the bundle's fitted ``P0_kPa``,
-``Vmax_L0_per_s``, ``kc``, ``Vopt_L0_per_s`` and ``Pmax_norm`` (and their ``_se``), as
-``python -m workflows.studies maps`` writes it from FE runs. :class:`BundleMap` interpolates
-every quantity multilinearly in the four coordinates (``scipy.interpolate.RegularGridInterpolator``),
-P0, Vmax, Vopt and Pmax in their logarithm over temperature (Q10 scaling is exponential in T).
-Points outside the grid are refused.
+``activation_slow`` and ``temperature_C`` holding, for two quantities side by side, the
+bundle's fitted ``P0_kPa``, ``Vmax_L0_per_s``, ``kc``, ``Vopt_L0_per_s`` and ``Pmax_norm`` (and
+their ``_se``), as ``python -m workflows.studies maps`` writes it from FE runs:
+
+- ``intrinsic_<q>``: the intrinsic curve (:mod:`surrogate.intrinsic`: isovelocity ramps through
+  L0, scaled with the kinetics; P0 the isometric stress at L0): what a whole-muscle model
+  receives, and what :class:`BundleMap` gives by default;
+- ``protocol_<q>``: the load clamps' 20-50 ms window (``protocol_window_start_s``,
+  ``protocol_window_end_s``) at that temperature: the paper's protocol, for comparison with
+  experiments, never for a model.
+
+:class:`BundleMap` interpolates one quantity's columns multilinearly in the four coordinates
+(``scipy.interpolate.RegularGridInterpolator``), P0, Vmax, Vopt and Pmax in their logarithm over
+temperature (Q10 scaling is exponential in T). Points outside the grid are refused.
 
 ``BundleMap()`` loads the shipped map, ``data/studies/bundle_maps.csv`` (:data:`SHIPPED_MAP`):
-the quick preset's bundle (532 hexahedra, not mesh-converged) on the 648-point grid of
-``data/studies/maps.toml``, FE fits over the 20-50 ms window; docs/guide/studies.md "Maps for whole-muscle use"
-gives its errors at held-out points.
+the quick preset's bundle (532 hexahedra, clamped grips, not mesh-converged) on the grid of
+``data/studies/maps.toml``; docs/guide/studies.md "Maps for whole-muscle use" gives its errors
+at held-out points.
 
 Examples
 --------
@@ -19,7 +27,7 @@ Examples
 >>> g = [(s, af, asl, T) for s in (0.0, 1.0) for af in (0.5, 1.0) for asl in (0.5, 1.0) for T in (12.0, 37.0)]
 >>> df = pd.DataFrame(g, columns=list(COORDS))
 >>> for q in QUANTITIES:
-...     df[q] = 1.0 + df.slow_area_fraction
+...     df["intrinsic_" + q] = 1.0 + df.slow_area_fraction
 >>> m = BundleMap(df)
 >>> r = m(0.5, 0.75, 0.75, 20.0)
 >>> r["kc"].round(6).tolist(), r["Vmax_L0_per_s"].round(6).tolist()    # Vmax: in its logarithm
@@ -35,7 +43,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from .params import DATA_DIR, ParameterError
 
-__all__ = ["COORDS", "QUANTITIES", "SHIPPED_MAP", "BundleMap"]
+__all__ = ["COORDS", "QUANTITIES", "MAP_QUANTITIES", "SHIPPED_MAP", "BundleMap"]
 
 #: the map made by ``python -m workflows.studies maps`` and shipped with the package
 SHIPPED_MAP = DATA_DIR / "studies" / "bundle_maps.csv"
@@ -43,18 +51,30 @@ SHIPPED_MAP = DATA_DIR / "studies" / "bundle_maps.csv"
 COORDS = ("slow_area_fraction", "activation_fast", "activation_slow", "temperature_C")
 QUANTITIES = ("P0_kPa", "Vmax_L0_per_s", "kc", "Vopt_L0_per_s", "Pmax_norm")
 _LOG = {"P0_kPa", "Vmax_L0_per_s", "Vopt_L0_per_s", "Pmax_norm"}
+#: the quantities a map holds: ``intrinsic`` (for models, the default) and ``protocol``
+MAP_QUANTITIES = ("intrinsic", "protocol")
 
 
 class BundleMap:
-    """Interpolant of a bundle map (a DataFrame or the path of ``bundle_maps.csv``; default the
-    shipped map, :data:`SHIPPED_MAP`)."""
+    """Interpolant of one quantity of a bundle map (a DataFrame or the path of
+    ``bundle_maps.csv``; default the shipped map, :data:`SHIPPED_MAP`): ``quantity``
+    "intrinsic" (default, what models receive) or "protocol" (the 20-50 ms window). Calls
+    return the quantity's values under their plain names (``Vmax_L0_per_s``, ...)."""
 
-    def __init__(self, table=None):
+    def __init__(self, table=None, quantity: str = "intrinsic"):
+        if quantity not in MAP_QUANTITIES:
+            raise ParameterError(f"BundleMap: quantity = {quantity!r}, rule: one of {list(MAP_QUANTITIES)}")
+        self.quantity = quantity
+        self.source = str(SHIPPED_MAP if table is None else table) if isinstance(table, (str, Path, type(None))) \
+            else "<table>"
         table = SHIPPED_MAP if table is None else table
         df = pd.read_csv(table) if isinstance(table, (str, Path)) else pd.DataFrame(table)
-        missing = [c for c in COORDS + QUANTITIES if c not in df]
+        missing = [c for c in COORDS + tuple(f"{quantity}_{q}" for q in QUANTITIES) if c not in df]
         if missing:
-            raise ParameterError(f"BundleMap: the table lacks column(s) {missing}")
+            old = all(q in df for q in QUANTITIES)
+            raise ParameterError(f"BundleMap: the table lacks column(s) {missing}" + (
+                "; it is a map of the earlier format (one unnamed quantity, the 20-50 ms window): regenerate "
+                "it with python -m workflows.studies maps" if old else ""))
         self.axes = tuple(np.unique(df[c].to_numpy(float)) for c in COORDS)
         shape = tuple(a.size for a in self.axes)
         if len(df) != int(np.prod(shape)) or df.duplicated(list(COORDS)).any():
@@ -62,10 +82,14 @@ class BundleMap:
         df = df.sort_values(list(COORDS))
         self._interp = {}
         for q in QUANTITIES:
-            v = df[q].to_numpy(float).reshape(shape)
+            col = f"{quantity}_{q}"
+            v = df[col].to_numpy(float).reshape(shape)
+            if not np.isfinite(v).all():
+                raise ParameterError(f"BundleMap: {col} is missing (not finite) at {int((~np.isfinite(v)).sum())} "
+                                     f"grid point(s)")
             if q in _LOG:
                 if np.any(v <= 0):
-                    raise ParameterError(f"BundleMap: {q} must be > 0 on the grid")
+                    raise ParameterError(f"BundleMap: {col} must be > 0 on the grid")
                 v = np.log(v)
             self._interp[q] = RegularGridInterpolator(self.axes, v, method="linear", bounds_error=True)
 

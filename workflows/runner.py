@@ -223,8 +223,13 @@ def _slack_test(sp, pr: dict, vtu_dir):
     return sp.slack_test(pr["dL_fraction"], ramp_s=pr["ramp_s"], hold_s=pr["hold_s"], vtu_dir=vtu_dir)
 
 
+def _intrinsic_ramp(sp, pr: dict, vtu_dir):
+    return sp.ramp(pr["V_L0_per_s"], pr["start_length_L0"], pr["duration_s"],
+                   ctrl=StepControl(dt_max_s=pr["dt_max_s"]), vtu_dir=vtu_dir)
+
+
 #: case ``kind`` -> protocol run ``(specimen, protocol arguments, VTU folder or None) -> DataFrame``
-PROTOCOLS = {"load_clamp": _load_clamp, "slack_test": _slack_test}
+PROTOCOLS = {"load_clamp": _load_clamp, "slack_test": _slack_test, "intrinsic_ramp": _intrinsic_ramp}
 
 
 def _reset_peak_rss() -> bool:

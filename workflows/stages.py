@@ -34,6 +34,7 @@ from fullfem.mesh.region import region_and_mesh
 from fullfem.mesh.section import SectionError, load_synthetic_section, synthetic_section
 from fullfem.mesh.section import load_section as load_section_files
 from homogenize import NoSlackError, TraceError, load_clamp_velocity, slack_recovery_time
+from homogenize.intrinsic import intrinsic_point
 from homogenize.tables import fv_point_row, slack_row
 from surrogate import load_parameter_set
 from surrogate.temperature import REFERENCE_TEMPERATURE_C, at_temperature
@@ -161,6 +162,14 @@ def bundle_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[FECase
     return out
 
 
+def intrinsic_cases(base: FECase, ramps) -> list[FECase]:
+    """The intrinsic protocol's ramps (:func:`surrogate.intrinsic.design_ramps` of the level's 1D
+    model) on the specimen of ``base`` (a case of the level, e.g. ``bundle_cases(...)[0]``):
+    kind ``intrinsic_ramp``, label ``ramp-p<load>``, the ramp's fields as protocol arguments."""
+    return [base.replace(label=f"ramp-p{r.load_fraction:.4g}", kind="intrinsic_ramp", vtu_dir=None,
+                         protocol=r.to_dict()) for r in ramps]
+
+
 def window_cases(cfg: RunConfig, ps) -> list[FECase]:
     """The window study's bundle load clamps (``window_study.duration_s`` long), if enabled."""
     if not cfg.window_study:
@@ -226,7 +235,9 @@ def slack_recovery(df: pd.DataFrame, P_iso: float, threshold: float, what: str =
 class FEResults:
     """What the analysis reads from the finished FE cases (:func:`fe_results`).
 
-    ``fv_rows`` / ``slack_rows``: ``fv_points`` / ``slack`` rows (model ``fe``);
+    ``fv_rows`` / ``slack_rows``: ``fv_points`` / ``slack`` rows (model ``fe``); ``intrinsic_rows``:
+    the intrinsic ramps' points (``level``, ``model``, ``V_L0_per_s``, ``stress_kPa``,
+    ``load_fraction``, and the ramp's design);
     ``traces[level]``: ``(load_fraction, DataFrame)`` of the load clamps; ``info[level]``:
     ``P_iso_kPa``, area, mesh size and, for the bundle, the FE area fractions by type.
     Empty for a run without FE (``--no-fe``).
@@ -234,6 +245,7 @@ class FEResults:
 
     fv_rows: list[dict] = field(default_factory=list)
     slack_rows: list[dict] = field(default_factory=list)
+    intrinsic_rows: list[dict] = field(default_factory=list)
     traces: dict[str, list] = field(default_factory=dict)
     info: dict[str, dict] = field(default_factory=dict)
 
@@ -252,8 +264,21 @@ def _read_slack_test(res: FEResults, case: FECase, df: pd.DataFrame, P_iso: floa
         res.slack_rows.append(slack_row(case.level, "fe", dL, r, P_iso))
 
 
+def _read_intrinsic_ramp(res: FEResults, case: FECase, df: pd.DataFrame, P_iso: float, cfg: RunConfig):
+    try:
+        pt = intrinsic_point(df, P_iso, case.protocol["V_L0_per_s"])
+    except TraceError as e:
+        log.warning("%s: %s; left out of the intrinsic curve", case.level, e)
+        return
+    pr = case.protocol
+    res.intrinsic_rows.append({"level": case.level, "model": "fe", **pt, "design_load_fraction": pr["load_fraction"],
+                               "start_length_L0": pr["start_length_L0"], "settle_s": pr["settle_s"],
+                               "P_iso_kPa": P_iso})
+
+
 #: case ``kind`` -> what :func:`fe_results` reads from a finished case of that kind
-RESULT_READERS = {"load_clamp": _read_load_clamp, "slack_test": _read_slack_test}
+RESULT_READERS = {"load_clamp": _read_load_clamp, "slack_test": _read_slack_test,
+                  "intrinsic_ramp": _read_intrinsic_ramp}
 
 
 def fe_results(cases: list[FECase], store: CaseStore, cfg: RunConfig) -> FEResults:

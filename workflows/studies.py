@@ -48,13 +48,15 @@ import numpy as np
 import pandas as pd
 
 from homogenize import FitError, fit_hill, load_clamp_velocity, write_table
+from homogenize.intrinsic import fit_intrinsic, model_points
 from homogenize.tables import crossval_from_fv_points
+from surrogate.intrinsic import design_ramps
 from surrogate.params import DATA_DIR, read_toml
 
 from .config import ConfigError, check_out_dir, load_config
 from .integrity import read_manifest, write_manifest_file
 from .runner import CaseStore, run_cases, sweep_counts
-from .stages import bundle_cases, fe_results, load_params, validate_inputs
+from .stages import bundle_cases, fe_results, intrinsic_cases, load_params, validate_inputs
 
 log = logging.getLogger("workflows")
 
@@ -95,10 +97,16 @@ def _point_config(point: dict):
     return load_config("quick", overrides=over)
 
 
-def _fit_row(label, x, series, model, V, P, P_iso) -> dict:
-    row = {"point": label, "x": x, "series": series, "model": model, "P_iso_kPa": P_iso}
+def _fit_row(label, x, series, model, V, P, P_iso, quantity: str = "protocol") -> dict:
+    """One fit of a study table: ``quantity`` "protocol" (load clamps over the 20-50 ms window:
+    the Hill fit with P0 free, the isometric point included) or "intrinsic" (ramps through L0:
+    :func:`homogenize.intrinsic.fit_intrinsic`)."""
+    row = {"point": label, "x": x, "series": series, "model": model, "quantity": quantity, "P_iso_kPa": P_iso}
     try:
-        f = fit_hill(np.r_[0.0, V], np.r_[P_iso, P], conf_interval=False)
+        if quantity == "intrinsic":
+            f = fit_intrinsic(V, P, P_iso)
+        else:
+            f = fit_hill(np.r_[0.0, V], np.r_[P_iso, P], conf_interval=False)
         row.update(P0_kPa=f.P0_kPa, P0_kPa_se=f.P0_kPa_se, Vmax_L0_per_s=f.Vmax_L0_per_s,
                    Vmax_L0_per_s_se=f.Vmax_L0_per_s_se, kc=f.kc, kc_se=f.kc_se, Vopt_L0_per_s=f.Vopt_L0_per_s,
                    Vopt_L0_per_s_se=f.Vopt_L0_per_s_se, Pmax_norm=f.Pmax_norm, Pmax_norm_se=f.Pmax_norm_se,
@@ -108,23 +116,34 @@ def _fit_row(label, x, series, model, V, P, P_iso) -> dict:
     return row
 
 
-def _sweep(points: list[dict], out: Path, workers, progress: bool, desc: str):
+def _sweep(points: list[dict], out: Path, workers, progress: bool, desc: str, intrinsic: bool = False):
     """FE bundle clamps of every point (validated first, cached in ``out/cases``) and the 1D model
-    with the same physics: (fit table, crossval frames FE against 1D, sweep report)."""
+    with the same physics: (fit table, crossval frames FE against 1D, sweep report). With
+    ``intrinsic`` also the intrinsic ramps (:mod:`surrogate.intrinsic`, designed with the point's
+    1D model) and their fits (rows with ``quantity = "intrinsic"``)."""
     from .analysis import surrogate_models
     cfgs = {}
     for p in points:                          # validate every point before any FE work
         cfg = _point_config(p)
         ps = load_params(cfg)
         bm, sec = validate_inputs(cfg, ps)
-        cfgs[p["label"]] = (cfg, ps, bm, sec)
+        hb = surrogate_models(cfg, ps, bm, sec)["bundle"].with_matrix(ps.matrix)
+        cfgs[p["label"]] = (cfg, ps, hb)
     store = CaseStore(out)
-    cases = {lab: bundle_cases(cfg, ps) for lab, (cfg, ps, _, _) in cfgs.items()}
+    cases = {lab: bundle_cases(cfg, ps) for lab, (cfg, ps, _) in cfgs.items()}
+    ramps = {}
+    if intrinsic:
+        t0 = time.perf_counter()
+        for lab, (cfg, ps, hb) in cfgs.items():
+            ramps[lab] = design_ramps(hb)
+            cases[lab] = cases[lab] + intrinsic_cases(cases[lab][0], ramps[lab])
+        log.info("%s: intrinsic ramps of %d points designed with the 1D model, %.0f s", desc, len(cfgs),
+                 time.perf_counter() - t0)
     sweep = run_cases([c for cs in cases.values() for c in cs], store, workers=workers, progress=progress,
                       desc=desc)
     rows, cv, runs = [], [], {}
     for p in points:
-        cfg, ps, bm, sec = cfgs[p["label"]]
+        cfg, ps, hb = cfgs[p["label"]]
         fe = fe_results(cases[p["label"]], store, cfg)
         if "bundle" not in fe.info:
             log.warning("%s: point %s has no FE results", desc, p["label"])
@@ -133,11 +152,18 @@ def _sweep(points: list[dict], out: Path, workers, progress: bool, desc: str):
         fv["level"] = p["label"]
         P_iso = fe.info["bundle"]["P_iso_kPa"]
         rows.append(_fit_row(p["label"], p["x"], p["series"], "fe", fv.velocity_L0_per_s, fv.stress_kPa, P_iso))
-        hb = surrogate_models(cfg, ps, bm, sec)["bundle"].with_matrix(ps.matrix)
         one = _model_points(hb, fv, cfg, p["label"], "multi_hill_matrix")
         rows.append(_fit_row(p["label"], p["x"], p["series"], "multi_hill_matrix", one.velocity_L0_per_s,
                              one.stress_kPa, hb.isometric_stress()))
         cv.append(crossval_from_fv_points(pd.concat([fv, one], ignore_index=True), "fe", "multi_hill_matrix"))
+        if intrinsic:
+            ip = pd.DataFrame(fe.intrinsic_rows)
+            m1 = model_points(hb, ramps[p["label"]])
+            if not ip.empty:
+                rows.append(_fit_row(p["label"], p["x"], p["series"], "fe", ip.V_L0_per_s, ip.stress_kPa, P_iso,
+                                     "intrinsic"))
+            rows.append(_fit_row(p["label"], p["x"], p["series"], "multi_hill_matrix", m1.V_L0_per_s,
+                                 m1.stress_kPa, hb.isometric_stress(), "intrinsic"))
         runs[p["label"]] = (fe, fv, hb, cfg)
     return pd.DataFrame(rows), cv, sweep, runs
 
@@ -216,36 +242,68 @@ def _map_point(s, af, asl, T, prefix: str) -> dict:
                                       "temperature_C": float(T)}}}
 
 
-def run_maps(out: Path, workers: int | None = None, progress: bool = True) -> pd.DataFrame:
-    """The map sweep of ``data/studies/maps.toml``: ``bundle_maps.csv`` (FE fits on the grid),
-    and the map against direct FE runs at the held-out points (``crossval.csv``, ``model_b = map``)."""
-    from surrogate.maps import COORDS, QUANTITIES, BundleMap
-    spec = read_toml(STUDIES_DIR / "maps.toml", "map file")
+def map_points(spec: dict | None = None) -> tuple[list[dict], list[dict]]:
+    """The grid and held-out points of ``data/studies/maps.toml`` (or ``spec``, its dict)."""
+    spec = read_toml(STUDIES_DIR / "maps.toml", "map file") if spec is None else spec
     grid = [_map_point(s, af, asl, T, "grid") for s in spec["slow_area_fraction"] for af in spec["activation_fast"]
             for asl in spec["activation_slow"] for T in spec["temperature_C"]]
-    held = [_map_point(*h, "held_out") for h in spec["held_out"]]
+    held = [_map_point(*h, "held_out") for h in spec.get("held_out", [])]
+    return grid, held
+
+
+def map_table(table: pd.DataFrame, points: list[dict]) -> pd.DataFrame:
+    """``bundle_maps.csv`` of a map sweep's fit table: per point its coordinates, the FE's
+    ``protocol_<q>`` and ``intrinsic_<q>`` (with ``_se``) of every map quantity, the protocol's
+    window (``protocol_window_start_s``, ``protocol_window_end_s``) and the FE grips."""
+    from surrogate.maps import COORDS, QUANTITIES
+    cols = list(QUANTITIES) + [f"{q}_se" for q in QUANTITIES]
+    fe = {qt: table[(table.model == "fe") & (table.quantity == qt)].set_index("point") for qt in MAP_QUANTITIES}
+    rows = []
+    for p in points:
+        c = p["config"]
+        cfg = _point_config(p)
+        row = dict(zip(COORDS, (c["bundle"]["slow_area_fraction"], c["physiology"]["activation"]["fast"],
+                                c["physiology"]["activation"]["slow"], c["physiology"]["temperature_C"])))
+        for qt in MAP_QUANTITIES:
+            row.update({f"{qt}_{k}": fe[qt].at[p["label"], k] if p["label"] in fe[qt].index else np.nan
+                        for k in cols})
+        w = cfg.clamp_window or {}
+        row.update(protocol_window_start_s=w.get("t_start_s", np.nan), protocol_window_end_s=w.get("t_end_s", np.nan),
+                   grips=cfg.grips)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+#: the two quantities a map holds (:mod:`surrogate.intrinsic`)
+MAP_QUANTITIES = ("protocol", "intrinsic")
+
+
+def run_maps(out: Path, workers: int | None = None, progress: bool = True, spec: dict | None = None) -> pd.DataFrame:
+    """The map sweep of ``data/studies/maps.toml`` (or ``spec``): ``bundle_maps.csv`` (the FE fits
+    on the grid, protocol and intrinsic quantities: :func:`map_table`), ``study_maps.csv`` (every
+    fit of every point, FE and the 1D model, with standard errors) and the map against direct FE
+    runs at the held-out points (``crossval.csv``, ``model_b = map``, quantity
+    ``<protocol|intrinsic>_<q>``)."""
+    from surrogate.maps import COORDS, QUANTITIES, BundleMap
+    grid, held = map_points(spec)
     out = check_out_dir(out)
     t0 = time.perf_counter()
-    table, cv, sweep, _ = _sweep(grid + held, out, workers, progress, "maps")
-    fe = table[table.model == "fe"].set_index("point")
-    coords = {p["label"]: (p["config"]["bundle"]["slow_area_fraction"],
-                           p["config"]["physiology"]["activation"]["fast"],
-                           p["config"]["physiology"]["activation"]["slow"],
-                           p["config"]["physiology"]["temperature_C"]) for p in grid + held}
-    cols = [q for q in QUANTITIES] + [f"{q}_se" for q in QUANTITIES]
-    maps = pd.DataFrame([{**dict(zip(COORDS, coords[p["label"]])), **fe.loc[p["label"], cols].to_dict()}
-                         for p in grid])
+    table, cv, sweep, _ = _sweep(grid + held, out, workers, progress, "maps", intrinsic=True)
+    maps = map_table(table, grid)
     maps.to_csv(out / "bundle_maps.csv", index=False, float_format="%.10g")
     table.to_csv(out / "study_maps.csv", index=False, float_format="%.10g")
-    bm = BundleMap(maps)
     rows = []
-    for p in held:
-        pred = bm(*coords[p["label"]])
-        for q in QUANTITIES:
-            a, b = float(fe.loc[p["label"], q]), float(pred[q][0])
-            rows.append({"level": p["label"], "model_a": "fe", "model_b": "map", "quantity": q,
-                         "load_fraction": float("nan"), "value_a": a, "value_b": b, "abs_error": b - a,
-                         "rel_error": (b - a) / abs(a)})
+    if held:
+        observed = map_table(table, held)
+        for qt in MAP_QUANTITIES:
+            bm = BundleMap(maps, quantity=qt)
+            for p, (_, obs) in zip(held, observed.iterrows()):
+                pred = bm(*[obs[c] for c in COORDS])
+                for q in QUANTITIES:
+                    a, b = float(obs[f"{qt}_{q}"]), float(pred[q][0])
+                    rows.append({"level": p["label"], "model_a": "fe", "model_b": "map", "quantity": f"{qt}_{q}",
+                                 "load_fraction": float("nan"), "value_a": a, "value_b": b, "abs_error": b - a,
+                                 "rel_error": (b - a) / abs(a)})
     write_table("crossval", pd.concat(cv + [pd.DataFrame(rows)], ignore_index=True), out)
     _record(out, "maps", sweep)
     log.info("maps: %d grid + %d held-out points, FE %s, %.0f s", len(grid), len(held),

@@ -156,7 +156,7 @@ class Specimen:
                 lm_el[sel & (a_el == a)], s_el[sel & (a_el == a)] = lm, st
         self.lm_iso = lm_el
         self.P_iso_1d_kPa = float(s_el @ vol / vol.sum())
-        self._iso = None
+        self._iso = {}                  # length (L0) -> (isometric state, P_iso kPa)
         self._seeds = {}
         self._rest = self.problem.snapshot()            # undeformed, SE slack (lm = 1), no forces
 
@@ -218,8 +218,9 @@ class Specimen:
         return float(cap * self.element_activation() @ vol / vol.sum())
 
     # ---------------------------------------------------------------- state
-    def isometric_state(self, tol: float = 1e-10):
-        """Set the isometric steady state at L0 (grip at u = 0, the specimen's activation).
+    def isometric_state(self, tol: float = 1e-10, length_L0: float = 1.0):
+        """Set the isometric steady state at ``length_L0`` (default L0: grip at u = 0; the
+        specimen's activation).
 
         Returns the FE isometric nominal stress P_iso (kPa). The state is reached by
         backward-Euler steps of geometrically growing dt (1 ms, x ``ISOMETRIC_DT_GROWTH``
@@ -229,17 +230,27 @@ class Specimen:
         48 -> 31 s, 'source' fibre 2.2 -> 1.2 s, same P_iso to 1e-8. With the full fibre stretch
         (default) a fibre's isometric state is F = I; with the optional isochoric stretch the
         body is not undeformed at this state: the deviatoric fibre stress dilates the nearly
-        incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once, reused by every
-        release.
+        incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once (at L0) and reused by every
+        release. Away from L0 (not kept) the first step stretches the resting body to its length by
+        continuation (:meth:`_continued_step`); the releases and ramps start from these states.
         """
-        if self._iso is None:
+        L = float(length_L0)
+        if not (np.isfinite(L) and L > 0):
+            raise ValueError(f"{self.name}: isometric state length_L0 = {length_L0!r} violates rule > 0")
+        u_grip = (L - 1.0) * self.L0_um
+        if L not in self._iso:
             p = self.problem
             p.reset_solver()
+            first = [u_grip != 0.0]
 
             def step(dt, t):
                 for cut in range(7):
                     try:
-                        p.step(dt, self.activation)
+                        if first[0]:            # the stretch from rest, walked up to its length
+                            self._continued_step("u", u_grip, dt, self.activation, StepControl(), n_sub=16)
+                            first[0] = False
+                        else:
+                            p.step(dt, self.activation)
                         return dt
                     except ConvergenceError as e:
                         if cut == 6:
@@ -254,7 +265,7 @@ class Specimen:
             # indefinite there (smallest eigenvalue -50 nN/um on the bundle meshes): Newton
             # then needed 20 damped iterations on 'medium' and stalled on 'source'.
             self.problem.restore(self._rest)
-            p.set_displacement(self.grip, 0.0)
+            p.set_displacement(self.grip, 0.0 if first[0] else u_grip)
             dt, F_old, t = 1e-3, None, 0.0
             while True:
                 dt = step(dt, t)
@@ -268,10 +279,11 @@ class Specimen:
                 F_old = F
                 dt = min(ISOMETRIC_DT_GROWTH * dt, 1e4)   # L-stable: long steps jump to the steady state
             p.reset_time(0.0)
-            self._iso = (self.problem.snapshot(), F / self.area_um2)
-        self.problem.restore(self._iso[0])
-        self.problem.set_displacement(self.grip, 0.0)
-        return self._iso[1]
+            self._iso[L] = (self.problem.snapshot(), F / self.area_um2)
+        state, P = self._iso[L] if L == 1.0 else self._iso.pop(L)     # kept for L0 only
+        self.problem.restore(state)
+        self.problem.set_displacement(self.grip, u_grip)
+        return P
 
     def _solver_seed(self, mode: str, dt_s: float):
         """Factorisation of the isometric-state tangent under grip control ``mode`` ('u' or
@@ -485,6 +497,30 @@ class Specimen:
                          ctrl or StepControl(), what=f"isovelocity V={V_L0_per_s}", vtu=vtu_dir, seed=True)
         df.attrs.update(protocol="isovelocity", V_L0_per_s=V_L0_per_s, P_iso_kPa=P_iso,
                         area_um2=self.area_um2, L0_um=self.L0_um)
+        return df
+
+    def ramp(self, V_L0_per_s: float, start_length_L0: float, duration_s: float,
+             ctrl: StepControl | None = None, vtu_dir=None) -> pd.DataFrame:
+        """The intrinsic protocol's isovelocity ramp (:mod:`surrogate.intrinsic`): shortening at V
+        (L0/s) from the isometric state at ``start_length_L0`` (> 1) for ``duration_s``; the
+        tension as the specimen passes L0 is :func:`surrogate.intrinsic.read_at_L0` of the trace.
+        ``attrs['P_iso_kPa']`` is the isometric stress at L0 (the curve's P0)."""
+        if not (np.isfinite(V_L0_per_s) and V_L0_per_s > 0):
+            raise ValueError(f"{self.name}: ramp V = {V_L0_per_s!r} L0/s violates rule > 0")
+        if not (np.isfinite(start_length_L0) and start_length_L0 > 1.0):
+            raise ValueError(f"{self.name}: ramp start_length_L0 = {start_length_L0!r} violates rule > 1 "
+                             f"(the ramp runs through L0)")
+        if not start_length_L0 - V_L0_per_s * duration_s < 1.0:
+            raise ValueError(f"{self.name}: a ramp of {duration_s!r} s at {V_L0_per_s!r} L0/s from "
+                             f"{start_length_L0!r} L0 does not reach L0")
+        P_iso = self.isometric_state()
+        self.isometric_state(length_L0=start_length_L0)
+        L0 = self.L0_um
+        u0 = (start_length_L0 - 1.0) * L0
+        df = self._march(duration_s, lambda t: ("u", u0 - V_L0_per_s * L0 * t), lambda t: self.activation,
+                         ctrl or StepControl(), what=f"ramp V={V_L0_per_s}", vtu=vtu_dir)
+        df.attrs.update(protocol="intrinsic_ramp", V_L0_per_s=V_L0_per_s, start_length_L0=start_length_L0,
+                        P_iso_kPa=P_iso, area_um2=self.area_um2, L0_um=self.L0_um)
         return df
 
     def slack_test(self, dL_fraction: float, ramp_s: float = 1e-3, hold_s: float = 0.3,

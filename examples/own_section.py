@@ -50,8 +50,9 @@ def main(argv=None) -> int:
     region = pick_fibres(section, a.n_fibres)             # compact, around the centre of the fibres
     px = mesh_pixel_um(region, 0.234)                     # 0.234 median fibre diameters per mesh pixel
     mesh = bundle_mesh(region, mesh_pixel_um=px, n_axial=4, length_um=500.0)
-    print(f"{region.n_fibres} fibres around the centre: mesh pixel {px:.2f} um, {len(mesh.hexes)} hexahedra, "
-          f"ECM {100 * mesh.ecm_area_fraction:.1f} % of the mesh's area")
+    print(f"{region.n_fibres} fibres around the centre: ECM {100 * region.ecm_area_fraction:.1f} % of their "
+          f"{region.bundle_area_um2:.0f} um^2; mesh pixel {px:.2f} um, {len(mesh.hexes)} hexahedra (mixture elements "
+          f"where fibre and ECM share one), ECM {100 * mesh.ecm_area_fraction:.1f} % of the mesh's area")
     return 0
 
 

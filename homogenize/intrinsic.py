@@ -43,10 +43,9 @@ def intrinsic_point(df: pd.DataFrame, P_iso_kPa: float, V_L0_per_s: float | None
 
 
 def intrinsic_points(traces, P_iso_kPa: float) -> pd.DataFrame:
-    """The points of ramp traces (an iterable of DataFrames), sorted by velocity."""
+    """The points of ramp traces (an iterable of DataFrames), in their order."""
     rows = [intrinsic_point(df, P_iso_kPa) for df in traces]
-    return pd.DataFrame(rows, columns=["V_L0_per_s", "stress_kPa", "load_fraction"]).sort_values(
-        "V_L0_per_s", ignore_index=True)
+    return pd.DataFrame(rows, columns=["V_L0_per_s", "stress_kPa", "load_fraction"])
 
 
 def model_points(bundle, ramps, n_steps: int = 4000, activation=None) -> pd.DataFrame:

@@ -350,14 +350,15 @@ SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
         _v("slow_area_fraction", "slow fibre area fraction fed to the map", "1"),
         _v("temperature_C", "temperature of the map", "C"),
         _v("activation", "activation of both fibre types in the map", "1"),
-        _v("P0_kPa", "the map's isometric stress", "kPa"),
-        _v("Vmax_L0_per_s", "the map's unloaded shortening velocity", "L0/s"),
-        _v("kc", "the map's Hill curvature", "1"),
+        _v("intrinsic_P0_kPa", "the map's intrinsic isometric stress (at L0)", "kPa"),
+        _v("intrinsic_Vmax_L0_per_s", "the map's intrinsic unloaded shortening velocity (Hill fit of the steady "
+           "curve through L0, surrogate.intrinsic; not the 20-50 ms window of the 12 C protocol)", "L0/s"),
+        _v("intrinsic_kc", "the map's intrinsic Hill curvature (same fit)", "1"),
         _v("lopt_L0", "the tool twin's optimal length in bundle lengths (lambda_opt / (1 + k); MuJoCo 1)", "L0"),
         _l("note", "how the new value follows from the map"),
     )),
     TableSchema(name="model_check", description="OpenSim's steady force-velocity curve of every changed muscle of a "
-                "fibre-typed model, and of the same muscle in the original, against the map's hyperbola "
+                "fibre-typed model, and of the same muscle in the original, against the map's intrinsic hyperbola "
                 "(surrogate.musculoskeletal.fibre_check)", columns=(
         _k("muscle", "muscle name in the model"),
         _k("muscle_class", "OpenSim muscle class"),
@@ -365,8 +366,8 @@ SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
         _k("activation", "activation of the muscle and of both fibre types in the map", "1"),
         _v("slow_area_fraction", "slow fibre area fraction of the muscle", "1"),
         _v("temperature_C", "temperature of the map", "C"),
-        _v("map_Vmax_L0_per_s", "the map's Vmax at this activation", "L0/s"),
-        _v("map_kc", "the map's Hill curvature at this activation", "1"),
+        _v("intrinsic_Vmax_L0_per_s", "the map's intrinsic Vmax at this activation", "L0/s"),
+        _v("intrinsic_kc", "the map's intrinsic Hill curvature at this activation", "1"),
         _v("max_abs_error", "largest |OpenSim F(v)/F(0) - (1 - u)/(1 + kc u)| over u = 0-0.95 of the map's Vmax",
            "1", required=True, **_UNC),
         _v("rms_error", "rms of the same difference", "1", **_UNC),

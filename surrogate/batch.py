@@ -222,6 +222,39 @@ class MuscleBatch:
         from .export import load_bundle_model
         return cls.from_bundle(load_bundle_model(path).multi_hill, fractions)
 
+    @classmethod
+    def from_map(cls, slow_area_fractions, temperature_C: float, bundle_map=None, params=None) -> "MuscleBatch":
+        """Whole muscles at body temperature: B muscles of the given slow (type I) area fractions
+        at ``temperature_C``, each one Hill unit carrying the bundle map's intrinsic curve there
+        (:meth:`surrogate.maps.BundleMap.muscle`; default the shipped map), the same curve
+        fibre typing gives an OpenSim or MuJoCo muscle. No matrix: the intrinsic curve is read at
+        L0, where it carries nothing.
+
+        Muscles of one fraction share a unit; the unit types are the distinct fractions and each
+        muscle's ``phi`` row is one-hot, so every call evaluates B x (distinct fractions) units:
+        meant for a model's muscles (tens to hundreds). For 10^6 bundles of few compositions
+        build the batch from the fibre pools instead (``MuscleBatch(units, fractions)``).
+
+        Examples
+        --------
+        >>> m = MuscleBatch.from_map([0.2, 0.8, 0.2], 37.0)
+        >>> m.n_bundles, len(m.units)
+        (3, 2)
+        >>> bool(m.units[0].Vmax_L0_per_s > m.units[1].Vmax_L0_per_s)      # the slow muscle is slower
+        True
+        """
+        from .maps import BundleMap
+        bmap = bundle_map or BundleMap()
+        s = np.asarray(slow_area_fractions, float).ravel()
+        bad = ~(np.isfinite(s) & (s >= 0) & (s <= 1))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ParameterError(f"MuscleBatch.from_map: slow_area_fractions[{i}] = {float(s[i])!r} violates rule "
+                                 f"0 <= s <= 1")
+        levels, inv = np.unique(s, return_inverse=True)
+        units = [bmap.muscle(x, temperature_C, params, name=f"s{x:.6g}").units[0] for x in levels]
+        return cls(units, np.eye(len(levels))[inv])
+
     @property
     def n_bundles(self) -> int:
         return self.phi.shape[0]

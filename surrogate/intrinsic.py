@@ -131,17 +131,20 @@ def _settle(bundle, V: float, activation, tol: float, P_iso: float, n_steps: int
 
 
 def design_ramps(bundle, loads=INTRINSIC_LOADS, activation=None, *, tol: float = 1e-4,
-                 steps_per_ramp: int = 60, n_1d_steps: int = 2000) -> list[Ramp]:
+                 steps_per_ramp: int = 60, n_1d_steps: int = 2000, margin: float = SETTLE_MARGIN) -> list[Ramp]:
     """The intrinsic protocol's ramps of ``bundle`` (a :class:`surrogate.bundle.HillBundle`,
     its matrix in parallel or not) at ``loads`` (fractions of its isometric stress at L0),
-    scaled with its kinetics (module doc); time steps up to ``duration / steps_per_ramp``."""
+    scaled with its kinetics (module doc): settling time ``margin`` x the 1D model's, time steps
+    up to ``duration / steps_per_ramp`` (60: against 120, the 1D model's intrinsic Vmax moves by
+    at most 0.03 %, k_c 0.10 %, Vopt 0.01 %, Pmax 0.04 % at 12-37 C and slow fractions 0-1;
+    benchmarks/intrinsic_convergence.py measures the FE's)."""
     P_iso = bundle.isometric_stress(activation)
     out = []
     for p in loads:
         if not 0.0 < p < 1.0:
             raise ParameterError(f"intrinsic load fraction {p!r} violates rule 0 < p < 1")
         V = bundle.steady_velocity_at_L0(p * P_iso, activation)
-        T = SETTLE_MARGIN * _settle(bundle, V, activation, tol, P_iso, n_1d_steps)
+        T = margin * _settle(bundle, V, activation, tol, P_iso, n_1d_steps)
         dur = (1.0 + OVERRUN) * T
         out.append(Ramp(float(p), float(V), float(1.0 + V * T), float(dur), float(dur / steps_per_ramp), float(T)))
     return out

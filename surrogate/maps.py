@@ -108,3 +108,36 @@ class BundleMap:
             v = f(X)
             out[q] = (np.exp(v) if q in _LOG else v).reshape(pts[0].shape)
         return out
+
+    def muscle(self, slow_area_fraction: float, temperature_C: float, params=None, name: str = "muscle"):
+        """The whole-muscle Hill unit of a composition at full activation of both types: a
+        one-unit :class:`surrogate.bundle.HillBundle` whose CE force-velocity curve is this map's
+        hyperbola there (``rmax = -(1 + k) Vmax``, ``k_c = kc``) and whose isometric stress at L0
+        is its P0; the other parameters (lambda_opt, lambda_min, alpha, beta, k, S, f_len) are the
+        area-weighted means of the fast and slow types of ``params`` (default the shipped set)
+        at the temperature (:meth:`~surrogate.bundle.HillBundle.single_hill_equivalent`). The one
+        curve behind :func:`surrogate.musculoskeletal.fibre_typing.fibre_type_model`,
+        :meth:`surrogate.batch.MuscleBatch.from_map` and the one-muscle export of a typed muscle.
+
+        Examples
+        --------
+        >>> import numpy as np, pandas as pd
+        >>> g = [(s, af, asl, T) for s in (0.0, 1.0) for af in (0.5, 1.0) for asl in (0.5, 1.0) for T in (12.0, 37.0)]
+        >>> df = pd.DataFrame(g, columns=list(COORDS))
+        >>> for q, v in zip(QUANTITIES, (140.0, 1.0, 10.0, 0.2, 0.05)):
+        ...     df["intrinsic_" + q] = v
+        >>> u = BundleMap(df).muscle(0.3, 37.0).units[0]
+        >>> round(u.Vmax_L0_per_s, 12), u.k_c
+        (1.0, 10.0)
+        """
+        from .bundle import HillBundle
+        from .params import load_parameter_set
+        from .temperature import at_temperature
+        s = float(slow_area_fraction)
+        if not 0.0 <= s <= 1.0:
+            raise ParameterError(f"BundleMap.muscle: slow area fraction {s!r} is outside [0, 1]")
+        r = self(s, 1.0, 1.0, temperature_C)
+        ps = at_temperature(load_parameter_set() if params is None else params, float(temperature_C))
+        frac = {t: f for t, f in (("fast", 1.0 - s), ("slow", s)) if f > 0}
+        return HillBundle.from_types(ps, frac).single_hill_equivalent(
+            float(r["P0_kPa"][0]), float(r["Vmax_L0_per_s"][0]), float(r["kc"][0]), name=name)

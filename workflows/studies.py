@@ -116,7 +116,7 @@ def _fit_row(label, x, series, model, V, P, P_iso, quantity: str = "protocol") -
     return row
 
 
-def _sweep(points: list[dict], out: Path, workers, progress: bool, desc: str, intrinsic: bool = False):
+def sweep_points(points: list[dict], out: Path, workers, progress: bool, desc: str, intrinsic: bool = False):
     """FE bundle clamps of every point (validated first, cached in ``out/cases``) and the 1D model
     with the same physics: (fit table, crossval frames FE against 1D, sweep report). With
     ``intrinsic`` also the intrinsic ramps (:mod:`surrogate.intrinsic`, designed with the point's
@@ -207,7 +207,7 @@ def run_study(name: str, out: Path, workers: int | None = None, progress: bool =
     points, x_label = study_points(name, study_file)
     out = check_out_dir(out)
     t0 = time.perf_counter()
-    table, cv, sweep, runs = _sweep(points, out, workers, progress, f"study {name}")
+    table, cv, sweep, runs = sweep_points(points, out, workers, progress, f"study {name}")
     cal_rows, cal_cv, factors = _calibrated_rows(points, runs)
     log.info("study %s: surrogate calibrated at point %s: %s", name, points[0]["label"],
              ", ".join(f"vmax_scale[{n}] {v:.4f}" for n, v in factors.items()))
@@ -288,7 +288,7 @@ def run_maps(out: Path, workers: int | None = None, progress: bool = True, spec:
     grid, held = map_points(spec)
     out = check_out_dir(out)
     t0 = time.perf_counter()
-    table, cv, sweep, _ = _sweep(grid + held, out, workers, progress, "maps", intrinsic=True)
+    table, cv, sweep, _ = sweep_points(grid + held, out, workers, progress, "maps", intrinsic=True)
     maps = map_table(table, grid)
     maps.to_csv(out / "bundle_maps.csv", index=False, float_format="%.10g")
     table.to_csv(out / "study_maps.csv", index=False, float_format="%.10g")
@@ -358,7 +358,7 @@ def run_rve(out: Path, workers: int | None = None, progress: bool = True,
     points, x_label = study_points("rve", study_file)
     out = check_out_dir(out)
     t0 = time.perf_counter()
-    table, cv, sweep, runs = _sweep(points, out, workers, progress, "study rve")
+    table, cv, sweep, runs = sweep_points(points, out, workers, progress, "study rve")
     extra = {}
     for lab, (fe, _, _, _) in runs.items():
         info = fe.info["bundle"]

@@ -82,13 +82,23 @@ class BundleMesh(Mesh):
     mesh_labels : (rows, cols) coarsened label image, row 0 at the top (like the section);
         fibre ids, 0 outside, -1 ECM
     axial_grading : thickest / thinnest layer (1: uniform; :func:`fullfem.mesh.extrude.axial_layers`)
-    ecm_area_um2 : mesh cross-section area of the ECM elements, um^2 (0 without ECM)
+    ecm_area_um2 : mesh cross-section area of the ECM, um^2 (0 without ECM): the ECM elements'
+        and, with mixture elements, the ECM part of every element
+    fibre_fraction : (m,) the fibre part of every element's volume (1 for a fibre element of a
+        section without ECM, 0 for a pure ECM element; mixture elements between)
+    mixture_fibre_id : (m,) the fibre whose material an element's fibre part is (its
+        ``fibre_id`` for a fibre element; for an ECM element with a fibre part the fibre with most
+        pixels in it; 0 where it has none)
     """
 
     def __init__(self, nodes_um, hexes, *, fibre_id, fibre_type, type_names, face_z0, face_zL, fibre_ids,
                  fibre_area_um2, mesh_pixel_um, length_um, n_axial, mesh_labels, axial_grading=1.0,
-                 ecm_area_um2=0.0):
+                 ecm_area_um2=0.0, fibre_fraction=None, mixture_fibre_id=None):
         super().__init__(nodes_um, hexes, fibre_id=fibre_id, fibre_type=fibre_type)
+        fid = np.asarray(fibre_id, np.int64)
+        self.fibre_fraction = (fid != ECM_ID).astype(float) if fibre_fraction is None else \
+            np.asarray(fibre_fraction, float)
+        self.mixture_fibre_id = fid.copy() if mixture_fibre_id is None else np.asarray(mixture_fibre_id, np.int64)
         self.type_names = tuple(type_names)
         self.face_z0 = np.asarray(face_z0, dtype=np.int64)
         self.face_zL = np.asarray(face_zL, dtype=np.int64)
@@ -119,8 +129,14 @@ class BundleMesh(Mesh):
 
     @property
     def ecm_elements(self) -> np.ndarray:
-        """(m,) bool: the matrix-only ECM elements."""
+        """(m,) bool: the ECM elements (``fibre_id`` :data:`ECM_ID`; matrix only unless a mixture
+        element's ``fibre_fraction`` gives them a fibre part)."""
         return self.fibre_id == ECM_ID
+
+    @property
+    def has_mixture(self) -> bool:
+        """Whether some element holds both a fibre part and ECM."""
+        return bool(((self.fibre_fraction > 0) & (self.fibre_fraction < 1)).any())
 
     @property
     def area_um2(self) -> float:
@@ -135,11 +151,27 @@ class BundleMesh(Mesh):
     def area_by_type_um2(self) -> dict:
         """Mesh cross-section area of each fibre type, um^2 (without the ECM)."""
         q = len(self.hexes) // self.n_axial
-        type_of = dict(zip(self.fibre_id[:q].tolist(), self.fibre_type[:q].tolist()))
+        fibre = self.fibre_id[:q] != ECM_ID
+        type_of = dict(zip(self.fibre_id[:q][fibre].tolist(), self.fibre_type[:q][fibre].tolist()))
         out = {t: 0.0 for t in self.type_names}
         for fid, a in zip(self.fibre_ids.tolist(), self.fibre_area_um2.tolist()):
             out[self.type_names[type_of[fid]]] += a
         return out
+
+
+def _cells(shape, pixel_size_um: float, mesh_pixel_um: float):
+    """``(cell, nx, ny)``: the mesh pixel (row-major from the bottom-left, ``j nx + i``) holding
+    the centre of every image pixel of an image of ``shape`` (row 0 at the top)."""
+    if not mesh_pixel_um >= pixel_size_um * (1 - 1e-9):
+        raise MeshResolutionError(f"mesh_pixel_um = {mesh_pixel_um} is finer than the image pixel"
+                                  f" ({pixel_size_um} um); refine the image instead")
+    rows, cols = shape
+    ratio = pixel_size_um / mesh_pixel_um
+    eps = 1e-9
+    ci = np.floor((np.arange(cols) + 0.5) * ratio + eps).astype(np.int64)
+    rj = np.floor((rows - np.arange(rows) - 0.5) * ratio + eps).astype(np.int64)   # from the bottom
+    nx, ny = int(ci.max()) + 1, int(rj.max()) + 1
+    return rj[:, None] * nx + ci[None, :], nx, ny
 
 
 def coarsen_labels(labels: np.ndarray, pixel_size_um: float, mesh_pixel_um: float) -> np.ndarray:
@@ -165,20 +197,11 @@ def coarsen_labels(labels: np.ndarray, pixel_size_um: float, mesh_pixel_um: floa
     >>> coarsen_labels(lab, 1.0, 2.0).tolist()
     [[1, 2], [3, 0]]
     """
-    if not mesh_pixel_um >= pixel_size_um * (1 - 1e-9):
-        raise MeshResolutionError(f"mesh_pixel_um = {mesh_pixel_um} is finer than the image pixel"
-                                  f" ({pixel_size_um} um); refine the image instead")
     labels = np.asarray(labels)
-    rows, cols = labels.shape
+    cell, nx, ny = _cells(labels.shape, pixel_size_um, mesh_pixel_um)
     ids, compact = np.unique(labels, return_inverse=True)      # ids[0] == 0 if any background
     compact = compact.reshape(labels.shape)
     n_lab = len(ids)
-    ratio = pixel_size_um / mesh_pixel_um
-    eps = 1e-9
-    ci = np.floor((np.arange(cols) + 0.5) * ratio + eps).astype(np.int64)
-    rj = np.floor((rows - np.arange(rows) - 0.5) * ratio + eps).astype(np.int64)   # from the bottom
-    nx, ny = int(ci.max()) + 1, int(rj.max()) + 1
-    cell = rj[:, None] * nx + ci[None, :]
     votes = np.bincount((cell * n_lab + compact).ravel(), minlength=nx * ny * n_lab).reshape(ny * nx, n_lab)
     votes = votes.astype(float)
     if ids[0] == 0:
@@ -207,7 +230,8 @@ def check_mesh_labels(section: Section, mesh_labels: np.ndarray, mesh_pixel_um: 
 
 
 def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
-                length_um: float = 500.0, smooth_iterations: int = 0, axial_grading: float = 1.0) -> BundleMesh:
+                length_um: float = 500.0, smooth_iterations: int = 0, axial_grading: float = 1.0,
+                ecm_mixture: bool = True) -> BundleMesh:
     """Extrude a section into a conforming hexahedral bundle mesh.
 
     Parameters
@@ -220,6 +244,11 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
         boundary (0: plain pixels; see :func:`smooth_section`)
     axial_grading : thickest / thinnest layer, layers graded towards both (clamped) ends
         (:func:`fullfem.mesh.extrude.axial_layers`; 1: uniform)
+    ecm_mixture : a section with ECM: every element holds what its mesh pixel holds of the image,
+        a fibre part (``fibre_fraction``, of the fibre ``mixture_fibre_id``: its label, or for an
+        ECM element the fibre with most pixels in it) and the ECM (the rest), so the ECM keeps its
+        image area however thin its lines (default). False: each element is what won its pixel's
+        vote, fibre or ECM (ECM lines thinner than the mesh pixel are then lost)
 
     Returns
     -------
@@ -244,6 +273,13 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
     quads = quads.reshape(-1, 4).astype(np.int64)
     xy = np.column_stack([used % (nx + 1), used // (nx + 1)]).astype(float) * h
     fid_2d = np.maximum(up[jj, ii], ECM_ID).astype(np.int64)          # ECM (-1) -> ECM_ID
+    if ecm_mixture and section.ecm.any():
+        share, main = (a[::-1][jj, ii] for a in mixture_shares(section, h))
+        phi_2d = share.astype(float)
+        mix_2d = np.where(fid_2d == ECM_ID, main, fid_2d)
+    else:
+        phi_2d = (fid_2d != ECM_ID).astype(float)
+        mix_2d = fid_2d
     if smooth_iterations:
         xy = smooth_section(xy, quads, fid_2d, smooth_iterations)
     nodes, hexes, face_z0, face_zL = extrude(xy, quads, length_um, n_axial, axial_grading)
@@ -251,14 +287,16 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
     type_of = np.full(int(section.fibre_ids.max()) + 1, -1, dtype=np.int64)         # ECM_ID: -1
     for fid in section.fibre_ids:
         type_of[fid] = section.type_index(fid)
-    areas = np.bincount(fid_2d, weights=quad_areas(xy, quads), minlength=len(type_of))
+    qa = quad_areas(xy, quads)
+    areas = np.bincount(mix_2d, weights=phi_2d * qa, minlength=len(type_of))
     return BundleMesh(
         nodes_um=nodes, hexes=hexes,
         fibre_id=np.tile(fid_2d, n_axial), fibre_type=np.tile(type_of[fid_2d], n_axial),
         type_names=type_names, face_z0=face_z0, face_zL=face_zL,
         fibre_ids=section.fibre_ids.copy(), fibre_area_um2=areas[section.fibre_ids],
         mesh_pixel_um=h, length_um=float(length_um), n_axial=int(n_axial), mesh_labels=mesh_labels,
-        axial_grading=float(axial_grading), ecm_area_um2=float(areas[ECM_ID]))
+        axial_grading=float(axial_grading), ecm_area_um2=float(((1.0 - phi_2d) * qa).sum()),
+        fibre_fraction=np.tile(phi_2d, n_axial), mixture_fibre_id=np.tile(mix_2d, n_axial))
 
 
 def coarsen_section(section: Section, mesh_pixel_um: float) -> np.ndarray:
@@ -269,6 +307,40 @@ def coarsen_section(section: Section, mesh_pixel_um: float) -> np.ndarray:
     ecm_code = int(section.labels.max()) + 1
     coarse = coarsen_labels(np.where(section.ecm, ecm_code, section.labels), section.pixel_size_um, mesh_pixel_um)
     return np.where(coarse == ecm_code, -1, coarse).astype(np.int32)
+
+
+def mixture_shares(section: Section, mesh_pixel_um: float) -> tuple[np.ndarray, np.ndarray]:
+    """What each mesh pixel (the grid of :func:`coarsen_section`, row 0 at the top) holds of the
+    section: ``(share, main)``, the fibre share of its bundle pixels (fibre / (fibre + ECM); 1
+    where it holds neither) and the fibre with most of its fibre pixels (the smaller id on a tie;
+    0 where it holds none).
+
+    Examples
+    --------
+    >>> import io
+    >>> from fullfem.mesh.section import load_section
+    >>> lab = np.zeros((5, 5), int)
+    >>> lab[:2, :2], lab[:2, 3:], lab[3:, :2], lab[3:, 3:] = 1, 2, 3, 4      # a cross of 1 px lines (ECM)
+    >>> s = load_section(lab, io.StringIO("fibre_id,fibre_type\\n1,fast\\n2,slow\\n3,fast\\n4,slow\\n"), 1.0)
+    >>> share, main = mixture_shares(s, 2.5)
+    >>> share.round(3).tolist(), main.tolist()
+    ([[0.8, 0.571], [1.0, 0.8]], [[1, 2], [3, 4]])
+    """
+    cell, nx, ny = _cells(section.labels.shape, section.pixel_size_um, mesh_pixel_um)
+    lab = np.asarray(section.labels)
+    ecm = np.asarray(section.ecm, bool)
+    fib = (lab > 0) & ~ecm
+    n_f = np.bincount(cell[fib], minlength=nx * ny)
+    n_e = np.bincount(cell[ecm], minlength=nx * ny)
+    share = np.where(n_f + n_e > 0, n_f / np.maximum(n_f + n_e, 1), 1.0)
+    width = int(lab.max()) + 1
+    key, count = np.unique(cell[fib] * width + lab[fib], return_counts=True)
+    c, f = key // width, key % width
+    order = np.lexsort((f, -count, c))                 # per cell: most pixels first, then the smaller id
+    first = order[np.r_[True, c[order][1:] != c[order][:-1]]]
+    main = np.zeros(nx * ny, np.int64)
+    main[c[first]] = f[first]
+    return share.reshape(ny, nx)[::-1], main.reshape(ny, nx)[::-1]
 
 
 def quad_areas(xy: np.ndarray, quads: np.ndarray) -> np.ndarray:

@@ -111,16 +111,20 @@ class BundleSpecimen(Specimen):
         for fid in bmesh.fibre_ids.tolist():
             type_of_id[fid] = section.type_index(fid)
             set_of_id[fid] = set_of[fid]
+        phi = bmesh.fibre_fraction
+        mix = bmesh.mixture_fibre_id
+        params, fibre_of = _mixture_sets(params, set_of_id[mix], phi)
         mesh = Mesh(bmesh.nodes_um, bmesh.hexes, fibre_id=bmesh.fibre_id,
-                    fibre_type=type_of_id[bmesh.fibre_id], fibre_param_set=set_of_id[bmesh.fibre_id])
+                    fibre_type=type_of_id[bmesh.fibre_id], fibre_param_set=fibre_of)
         if isinstance(activation, dict) and any(not isinstance(k, str) for k in activation):
             activation = _per_fibre_activation(activation, section, bmesh, type_of_id)
         self.interface_shear_factor = float(interface_shear_factor)
         self.ecm_shear_factor = float(ecm_shear_factor)
         self.interface_elements = interface_elements(bmesh)
         self.ecm_elements = bmesh.ecm_elements
+        self.fibre_fraction = phi
         matrix, material_of = self._materials(matrix or spec_matrix())
-        super().__init__(mesh, params, fibre_of=set_of_id[bmesh.fibre_id], group_of=bmesh.fibre_id,
+        super().__init__(mesh, params, fibre_of=fibre_of, group_of=bmesh.fibre_id,
                          matrix=matrix, linear_solver=linear_solver, name=name,
                          fibre_stretch=fibre_stretch, grips=grips, volumetric=volumetric,
                          activation=activation, material_of=material_of)
@@ -131,27 +135,38 @@ class BundleSpecimen(Specimen):
         self.fibre_ids = self.group_ids[is_fibre].copy()
         self.fibre_type_of = {int(f): section.fibre_types[int(f)] for f in self.fibre_ids}
         self.fibre_set_of = {int(f): set_of[int(f)] for f in self.fibre_ids}
-        self.fibre_area_um2 = self.group_area_um2[is_fibre].copy()
-        self.ecm_area_um2 = float(self.group_area_um2[~is_fibre].sum())
+        if bmesh.has_mixture or (phi[bmesh.ecm_elements] > 0).any():
+            vol = self.mesh.element_volumes()
+            own = np.bincount(mix, phi * vol, minlength=int(type_of_id.shape[0])) / self.L0_um
+            self.fibre_area_um2 = own[self.fibre_ids]
+            self.ecm_area_um2 = float(((1.0 - phi) * vol).sum() / self.L0_um)
+        else:
+            self.fibre_area_um2 = self.group_area_um2[is_fibre].copy()
+            self.ecm_area_um2 = float(self.group_area_um2[~is_fibre].sum())
 
     def _materials(self, matrix: Material):
         """The matrix list and per-element material index: the matrix (0), the softened
-        interface layer (when interface_shear_factor != 1) and the ECM (when present)."""
-        mats, material_of = [matrix], np.zeros(len(self.ecm_elements), np.int64)
-        if self.interface_shear_factor != 1.0:
-            mats.append(_softened(matrix, self.interface_shear_factor, "interface_shear_factor"))
-            material_of[self.interface_elements] = len(mats) - 1
-        if self.ecm_elements.any():
-            if self.ecm_shear_factor != 1.0:
-                mats.append(_softened(matrix, self.ecm_shear_factor, "ecm_shear_factor"))
-                material_of[self.ecm_elements] = len(mats) - 1
-            else:
-                material_of[self.ecm_elements] = 0
-        elif self.ecm_shear_factor != 1.0:
-            _softened(matrix, self.ecm_shear_factor, "ecm_shear_factor")     # validated all the same
-        if len(mats) == 1:
+        interface layer (when interface_shear_factor != 1) and the ECM (when present). A mixture
+        element's matrix has the shear coefficient of its parts, fibre_fraction x (the fibre's:
+        1, or the interface factor) + (1 - fibre_fraction) x ecm_shear_factor (the law is linear
+        in alpha_m1, so the element carries both parts' stress), one material per distinct value."""
+        if not (np.isfinite(self.ecm_shear_factor) and self.ecm_shear_factor > 0):
+            _softened(matrix, self.ecm_shear_factor, "ecm_shear_factor")      # raises, naming it
+        phi = self.fibre_fraction
+        fibre = np.where(self.interface_elements, self.interface_shear_factor, 1.0)
+        factor = np.where(phi >= 1.0, fibre, np.where(phi <= 0.0, self.ecm_shear_factor,
+                                                      phi * fibre + (1.0 - phi) * self.ecm_shear_factor))
+        levels, first, material_of = np.unique(factor, return_index=True, return_inverse=True)
+        if levels.size == 1 and levels[0] == 1.0:
             return matrix, 0
-        return mats, material_of
+        order = sorted(range(levels.size), key=lambda i: (levels[i] != 1.0, first[i]))   # the matrix first
+        rank = np.empty(levels.size, np.int64)
+        rank[order] = np.arange(levels.size)
+        what = {self.interface_shear_factor: "interface_shear_factor", self.ecm_shear_factor: "ecm_shear_factor"}
+        mats = [matrix if levels[i] == 1.0 else _softened(matrix, float(levels[i]),
+                                                          what.get(float(levels[i]), "mixture_shear_factor"))
+                for i in order]
+        return mats, rank[material_of.ravel()]
 
     @property
     def ecm_area_fraction(self) -> float:
@@ -220,6 +235,24 @@ def _softened(material: Material, factor: float, what: str = "interface_shear_fa
     return Material(material.law, p, f"{material.name} {what.split('_')[0]} x{factor:g}")
 
 
+def _mixture_sets(params: list, set_of_el: np.ndarray, phi: np.ndarray) -> tuple[list, np.ndarray]:
+    """The parameter sets of the elements and each element's index into them: the section's
+    sets first (elements wholly fibre), then one per distinct (set, fibre fraction) of the
+    mixture elements, with P0 and beta (the CE, SE and PE stresses) times the fraction (the
+    fibre part's stress per element volume: the series equilibrium, hence the CE state, is
+    unchanged by the common factor); -1 where an element has no fibre part."""
+    out = list(params)
+    fibre_of = np.where(phi > 0, set_of_el, -1).astype(np.int64)
+    mixed = np.flatnonzero((phi > 0) & (phi < 1))
+    if mixed.size:
+        keys, inv = np.unique(np.column_stack([set_of_el[mixed], phi[mixed]]), axis=0, return_inverse=True)
+        for k, f in keys:
+            p = params[int(k)]
+            out.append(p.replace(P0_kPa=p.P0_kPa * f, beta_kPa=p.beta_kPa * f))
+        fibre_of[mixed] = len(params) + inv.ravel()
+    return out, fibre_of
+
+
 def _per_fibre_activation(activation: dict, section: Section, bmesh: BundleMesh, type_of_id) -> np.ndarray:
     """Per-element activation from a mapping of fibre-type names and fibre ids (ints) to levels:
     a fibre id overrides its type; types and fibres not named are passive (0)."""
@@ -234,7 +267,7 @@ def _per_fibre_activation(activation: dict, section: Section, bmesh: BundleMesh,
     level_of_id = np.zeros(type_of_id.shape[0])
     for fid in bmesh.fibre_ids.tolist():
         level_of_id[fid] = ids.get(fid, types.get(section.types[type_of_id[fid]], 0.0))
-    return level_of_id[bmesh.fibre_id]
+    return level_of_id[bmesh.mixture_fibre_id]
 
 
 def bundle_specimen(section: Section | None = None, preset: str = "coarse", params=None, matrix=None,

@@ -33,7 +33,7 @@ from .fibre_typing import FibreTypedModel, map_inputs
 __all__ = ["CHECK_COLUMNS", "force_velocity_check", "simulate", "coordinate_path"]
 
 CHECK_COLUMNS = ["muscle", "muscle_class", "model_file", "activation", "slow_area_fraction", "temperature_C",
-                 "map_Vmax_L0_per_s", "map_kc", "max_abs_error", "rms_error", "n_points"]
+                 "intrinsic_Vmax_L0_per_s", "intrinsic_kc", "max_abs_error", "rms_error", "n_points"]
 _TENDON_CUT = 1e-3          # slider tendon slack length / optimal fibre length
 _TENDON_STRAIN_DEFAULT = {"Thelen2003Muscle": 0.033, "Millard2012EquilibriumMuscle": 0.049,
                           "DeGrooteFregly2016Muscle": 0.049}
@@ -90,10 +90,11 @@ def force_velocity_check(typed: FibreTypedModel, original_path, *, activations=(
                 mp = map_inputs([s], T, activation=a, bundle_map=bmap).iloc[0]
                 speed = u * mp["vmax_lopt_per_s"] * lopt                  # m/s shortening
                 F = np.array([m.steady_force(a, 1.0, -v / L0) for v in speed])
-                err = F / F[0] - hill_hyperbola(u, float(mp["kc"]))
+                err = F / F[0] - hill_hyperbola(u, float(mp["intrinsic_kc"]))
                 rows.append({"muscle": name, "muscle_class": m.kind, "model_file": which, "activation": a,
                              "slow_area_fraction": s, "temperature_C": T,
-                             "map_Vmax_L0_per_s": float(mp["Vmax_L0_per_s"]), "map_kc": float(mp["kc"]),
+                             "intrinsic_Vmax_L0_per_s": float(mp["intrinsic_Vmax_L0_per_s"]),
+                             "intrinsic_kc": float(mp["intrinsic_kc"]),
                              "max_abs_error": float(np.max(np.abs(err))),
                              "rms_error": float(np.sqrt(np.mean(err ** 2))), "n_points": n_points})
     return pd.DataFrame(rows, columns=CHECK_COLUMNS)

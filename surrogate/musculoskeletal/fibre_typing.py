@@ -2,9 +2,10 @@
 into the muscles of an OpenSim (``.osim``) or MuJoCo (MJCF) model.
 
 Every muscle of the model that the composition table names (:mod:`.composition`) gets, from
-the bundle map (:class:`surrogate.maps.BundleMap`, the shipped map unless given) at its slow
-area fraction, full activation of both types and the temperature, its top speed and
-force-velocity shape; nothing else changes (optimal fibre length, tendon slack length,
+the bundle map's intrinsic curve (:class:`surrogate.maps.BundleMap`, the shipped map unless
+given; :mod:`surrogate.intrinsic`: steady shortening through L0, never the 20-50 ms window of the
+12 C protocol) at its slow area fraction, full activation of both types and the temperature,
+its top speed and force-velocity shape; nothing else changes (optimal fibre length, tendon slack length,
 pennation, paths, and max isometric force unless ``specific_tension``):
 
 - **max contraction velocity** (all classes), the export's mapping
@@ -38,9 +39,9 @@ that of a mixed muscle.
 Examples
 --------
 >>> m = map_inputs([0.2, 0.8], 37.0)
->>> bool((m["Vmax_L0_per_s"] > 0).all()), bool(m["kc"].iloc[1] > m["kc"].iloc[0])
+>>> bool((m["intrinsic_Vmax_L0_per_s"] > 0).all()), bool(m["intrinsic_kc"].iloc[1] > m["intrinsic_kc"].iloc[0])
 (True, True)
->>> round(float(m["vmax_lopt_per_s"].iloc[0] * m["lopt_L0"].iloc[0] / m["Vmax_L0_per_s"].iloc[0]), 12)
+>>> round(float(m["vmax_lopt_per_s"].iloc[0] * m["lopt_L0"].iloc[0] / m["intrinsic_Vmax_L0_per_s"].iloc[0]), 12)
 1.0
 """
 from __future__ import annotations
@@ -80,9 +81,10 @@ OPENSIM_DEFAULTS = {"max_contraction_velocity": 10.0, "Af": 0.25,
 MUJOCO_DEFAULT_VMAX = 1.5            #: MuJoCo's default ``vmax`` of ``<muscle>``
 MILLARD_FV_FITTED = ("concentric_slope_at_vmax", "concentric_slope_near_vmax", "isometric_slope",
                      "concentric_curviness")
+#: the intrinsic curve's columns (:mod:`surrogate.intrinsic`) of map_inputs and changes.csv
+INTRINSIC_COLUMNS = ("intrinsic_P0_kPa", "intrinsic_Vmax_L0_per_s", "intrinsic_kc")
 CHANGE_COLUMNS = ["muscle", "muscle_class", "property", "old", "new", "table_muscles", "rule",
-                  "slow_area_fraction", "temperature_C", "activation", "P0_kPa", "Vmax_L0_per_s", "kc",
-                  "lopt_L0", "note"]
+                  "slow_area_fraction", "temperature_C", "activation", *INTRINSIC_COLUMNS, "lopt_L0", "note"]
 _FV_GRID = np.linspace(0.0, 1.0, 41)            # u = shortening speed / vmax of the Millard fit
 
 
@@ -103,9 +105,10 @@ def _lopt_L0(s: float, muscle_model: str = "Thelen2003Muscle") -> float:
 
 def map_inputs(slow_area_fractions, temperature_C: float, *, activation: float = 1.0,
                bundle_map: BundleMap | None = None, muscle_model: str = "Thelen2003Muscle") -> pd.DataFrame:
-    """The map at each slow area fraction (activation of both types ``activation``) and its
-    tool mapping: ``P0_kPa, Vmax_L0_per_s, kc, lopt_L0, vmax_lopt_per_s`` (the tool's
-    max contraction velocity) and ``specific_tension_ratio``."""
+    """The map's intrinsic curve (:mod:`surrogate.intrinsic`: steady shortening through L0) at
+    each slow area fraction (activation of both types ``activation``) and its tool mapping:
+    ``intrinsic_P0_kPa, intrinsic_Vmax_L0_per_s, intrinsic_kc, lopt_L0, vmax_lopt_per_s`` (the
+    tool's max contraction velocity) and ``specific_tension_ratio``."""
     bmap = bundle_map or BundleMap()
     T = float(temperature_C)
     _check_temperature(T, bmap)
@@ -117,7 +120,8 @@ def map_inputs(slow_area_fractions, temperature_C: float, *, activation: float =
     ref = bmap(REFERENCE_SLOW_FRACTION, 1.0, 1.0, T)["P0_kPa"][0]
     lopt = np.array([_lopt_L0(x, muscle_model) for x in s])
     return pd.DataFrame({"slow_area_fraction": s, "temperature_C": T, "activation": activation,
-                         "P0_kPa": r["P0_kPa"], "Vmax_L0_per_s": r["Vmax_L0_per_s"], "kc": r["kc"],
+                         "intrinsic_P0_kPa": r["P0_kPa"], "intrinsic_Vmax_L0_per_s": r["Vmax_L0_per_s"],
+                         "intrinsic_kc": r["kc"],
                          "lopt_L0": lopt, "vmax_lopt_per_s": r["Vmax_L0_per_s"] / lopt,
                          "specific_tension_ratio": r["P0_kPa"] / ref})
 
@@ -175,8 +179,8 @@ def _row(muscle, cls, prop, old, new, hit=None, inp=None, note=""):
     if hit is not None:
         base.update(table_muscles=";".join(hit[1]), rule=hit[2])
     if inp is not None:
-        base.update({k: inp[k] for k in ("slow_area_fraction", "temperature_C", "activation", "P0_kPa",
-                                         "Vmax_L0_per_s", "kc", "lopt_L0")})
+        base.update({k: inp[k] for k in ("slow_area_fraction", "temperature_C", "activation", *INTRINSIC_COLUMNS,
+                                         "lopt_L0")})
     return base
 
 
@@ -239,8 +243,8 @@ def _out_path(src: Path, out_dir, suffix: str) -> Path:
 
 def _credit_line(table: CompositionTable, T: float, bmap_src: str) -> str:
     return (f"Fibre-typed by fibre-fem-hill (surrogate.musculoskeletal.fibre_typing): max contraction velocity "
-            f"and force-velocity shape of the muscles in {Path(table.path).name} from the bundle map "
-            f"({bmap_src}) at {T:g} C; anatomy unchanged.")
+            f"and force-velocity shape of the muscles in {Path(table.path).name} from the bundle map's intrinsic "
+            f"curve (steady shortening through L0; {bmap_src}) at {T:g} C; anatomy unchanged.")
 
 
 def _table_and_map(composition, temperature_C: float, bundle_map):
@@ -280,14 +284,14 @@ def fibre_type_opensim(model_path, composition=None, temperature_C: float = 37.0
                                              OPENSIM_DEFAULTS["max_contraction_velocity"]), vmax,
             "Vmax_L0_per_s / lopt_L0 (optimal fibre lengths / s)")
         if c == "Thelen2003Muscle":
-            af = 1.0 / float(inp["kc"])
+            af = 1.0 / float(inp["intrinsic_kc"])
             row("Af", _set(el, "Af", af, OPENSIM_DEFAULTS["Af"]), af, "1 / kc; FmaxTendonStrain, Flen untouched")
         elif c == "Millard2012EquilibriumMuscle":
             fv = el.find("ForceVelocityCurve")
             if fv is None:
                 fv = ET.SubElement(el, "ForceVelocityCurve", name=f"{n}_ForceVelocityCurve")
             have = {p: float(fv.find(p).text) for p in MILLARD_CURVES["ForceVelocityCurve"] if fv.find(p) is not None}
-            new = fit_millard_force_velocity(float(inp["kc"]), have)
+            new = fit_millard_force_velocity(float(inp["intrinsic_kc"]), have)
             for p, v in new.items():
                 row(f"ForceVelocityCurve.{p}", _set(fv, p, v, OPENSIM_DEFAULTS["ForceVelocityCurve"][p]), v,
                     "fitted to the map's hyperbola (1 - u)/(1 + kc u); eccentric properties and damping untouched")

@@ -118,8 +118,11 @@ def test_lines_thinner_than_the_mesh_pixel_keep_one_body(carved):
     bonded, lab, text = carved
     s = load_section(lab, io.StringIO(text), bonded.pixel_size_um, PARAMS)        # gaps = "ecm"
     assert 0.02 < s.ecm_area_fraction < 0.1
-    m = bundle_mesh(s)                       # coarse 10 um pixels: the 0.5 um lines lose every vote
+    m = bundle_mesh(s, ecm_mixture=False)    # coarse 10 um pixels: the 0.5 um lines lose every vote
     assert m.ecm_area_um2 == 0.0 and len(m.fibre_ids) == 19
+    mixed = bundle_mesh(s)                   # mixture elements (default): no ECM element, its area kept
+    assert not mixed.ecm_elements.any() and len(mixed.fibre_ids) == 19 and mixed.has_mixture
+    assert abs(mixed.ecm_area_fraction - s.ecm_area_fraction) < 5e-3
     fine = bundle_mesh(s, mesh_pixel_um=0.5, n_axial=1, length_um=5.0)         # the image pixel: ECM kept
     assert fine.ecm_area_um2 == pytest.approx(s.ecm_area_um2, rel=1e-9)
 

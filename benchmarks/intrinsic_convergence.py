@@ -11,7 +11,9 @@ one thing:
 - ``dt / 2``: twice the steps per ramp (120, the time step halved; SPEC 8's rule: 0.2 %);
 - meshes: the quick preset's bundle (10 um pixels, 2 axial layers: the maps' mesh) against the
   ``coarse`` (10 um, 8 layers) and ``medium`` (8 um, 20 graded layers) presets, with ``--source``
-  also the source mesh (5.5 um, 28 layers; about an hour).
+  also the source mesh (5.5 um, 28 layers; about an hour);
+- the source's clamped grips instead of the intrinsic protocol's lateral-free ones, on the quick
+  and the coarse mesh: what the holding does to the reading (not intrinsic).
 
 Run: ``python benchmarks/intrinsic_convergence.py [--points 0.5:12,0.5:37,0:37] [--source]
 [--out DIR] [--workers 2]``; prints per point the quantities (Vmax, k_c, Vopt, Pmax) of every
@@ -35,12 +37,13 @@ QUICK_MESH = {"mesh_pixel_um": 10.0, "n_axial": 2}
 
 
 def variants(source: bool) -> dict:
-    """name -> (bundle mesh, design_ramps keywords)."""
-    v = {"base (quick mesh)": (QUICK_MESH, {}), "settle x2": (QUICK_MESH, {"margin": 2.4}),
-         "dt / 2": (QUICK_MESH, {"steps_per_ramp": 120}), "coarse mesh": ("coarse", {}),
-         "medium mesh": ("medium", {})}
+    """name -> (bundle mesh, design_ramps keywords, grips)."""
+    v = {"base (quick mesh)": (QUICK_MESH, {}, None), "settle x2": (QUICK_MESH, {"margin": 2.4}, None),
+         "dt / 2": (QUICK_MESH, {"steps_per_ramp": 120}, None), "coarse mesh": ("coarse", {}, None),
+         "medium mesh": ("medium", {}, None), "clamped grips, quick mesh": (QUICK_MESH, {}, "clamped"),
+         "clamped grips, coarse mesh": ("coarse", {}, "clamped")}
     if source:
-        v["source mesh"] = ("source", {})
+        v["source mesh"] = ("source", {}, None)
     return v
 
 
@@ -59,12 +62,13 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     pts = [tuple(float(x) for x in p.split(":")) for p in a.points.split(",")]
     rows, walls = [], {}
-    for name, (mesh, design) in variants(a.source).items():
+    for name, (mesh, design, grips) in variants(a.source).items():
         cfgs = {f"s{s:g}-T{T:g}": load_config("quick", overrides={
             "bundle": {"slow_area_fraction": s, "mesh": mesh}, "physiology": {"temperature_C": T},
             "window_study": {"enabled": False}}) for s, T in pts}
         t0 = time.perf_counter()
-        curves = intrinsic_curves(cfgs, out / "intrinsic_convergence", workers=a.workers, desc=name, design=design)
+        curves = intrinsic_curves(cfgs, out / "intrinsic_convergence", workers=a.workers, desc=name, design=design,
+                                  grips=grips)
         walls[name] = time.perf_counter() - t0
         for (s, T), (lab, c) in zip(pts, curves.items()):
             f = c.fits.get("fe")

@@ -178,9 +178,7 @@ def _param_cols(base, unit, desc):
     )
 
 
-SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
-    TableSchema(name="hill_params", description="Hill hyperbola P/P0 = (1 - V/Vmax)/(1 + kc V/Vmax) fitted to "
-                "force-velocity points, and its power maximum (homogenize.hill_fit.HillFit)", columns=(
+_HILL_COLUMNS = (
         _LEVEL, _MODEL,
         _k("fit_space", "residual space of the fit: stress (kPa) or velocity (L0/s)"),
         _k("free_params", "free parameters joined by '+', e.g. P0+Vmax+kc or Vmax+kc"),
@@ -210,6 +208,33 @@ SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
         _l("ci_method", "conf_interval (lmfit profile), stderr_t (stderr x Student t) or none"),
         _v("weighted", "1 if weights were used, else 0", "1"),
         _v("success", "1 if the minimiser reported success, else 0", "1"),
+)
+
+
+SCHEMAS: dict[str, TableSchema] = {s.name: s for s in (
+    TableSchema(name="hill_params", description="The protocol quantity: the Hill hyperbola P/P0 = (1 - V/Vmax)/"
+                "(1 + kc V/Vmax) fitted to the load clamps' velocities over the run's window (fv_points: "
+                "window_start_s-window_end_s, 20-50 ms in every preset) at the run's temperature, and its power "
+                "maximum (homogenize.hill_fit.HillFit). For a musculoskeletal model use intrinsic_params",
+                columns=_HILL_COLUMNS),
+    TableSchema(name="intrinsic_params", description="The intrinsic quantity, what a whole-muscle model receives: "
+                "the Hill hyperbola fitted to the steady force-velocity curve through L0 (intrinsic_points; "
+                "surrogate.intrinsic), P0 fixed at the isometric stress at L0, least squares in velocity "
+                "(fit_space velocity, free_params Vmax+kc); grips as the run's fe.grips",
+                columns=_HILL_COLUMNS),
+    TableSchema(name="intrinsic_points", description="The intrinsic curve's points: isovelocity ramps through L0 "
+                "from the isometric state at start_length_L0 (a settling time settle_s before L0, scaled with "
+                "the kinetics by the 1D model: surrogate.intrinsic), the tension read as the specimen passes "
+                "L0", columns=(
+        _LEVEL, _MODEL,
+        _k("design_load_fraction", "load (of the isometric stress) whose steady velocity the ramp runs at, "
+           "from the 1D model", "1"),
+        _v("V_L0_per_s", "the ramp's shortening velocity", "L0/s", required=True),
+        _v("stress_kPa", "tension as the specimen passes L0", "kPa", required=True),
+        _v("load_fraction", "stress_kPa / P0_kPa", "1"),
+        _v("P0_kPa", "isometric stress at L0 of the model", "kPa"),
+        _v("start_length_L0", "length of the isometric state the ramp starts from", "L0"),
+        _v("settle_s", "time from the ramp's start to L0", "s"),
     )),
     TableSchema(name="fv_points", description="Force-velocity points from load-clamp (or isovelocity) runs "
                 "(homogenize.extract.LoadClampVelocity)", columns=(

@@ -22,6 +22,16 @@ share. Reading instead where the CEs sit at their isometric stretch puts the bun
 of L0 at light loads, where the compressed matrix takes 9 % of the load and the fitted Vmax
 falls 4-9 % (1D, 12 and 37 C).
 
+**Grips: lateral-free** (:data:`INTRINSIC_GRIPS`). The intrinsic curve is the tissue's, not the
+specimen holder's: with lateral-free end sections a prismatic fibre or bundle of bonded fibres
+deforms homogeneously, and the FE's reading is the 1D model's with the matrix in parallel (to
+1e-3, tests/fullfem/test_fe_intrinsic.py). With the source's clamped ends the ramps' long
+stretched starts (up to 1.35 L0) leave the clamped regions and the middle at different
+stretches as the specimen passes L0, and the parallel element's force there biases the reading
+by up to +17 % at light loads (the coarse slow fibre, measured); that is a property of the
+holding, mesh-dependent, and it belongs to the protocol quantity, whose load clamps keep the
+source's clamped ends.
+
 **The 1D curves beside it.** :meth:`surrogate.bundle.HillBundle.steady_stress` is the CEs' own
 force-velocity relation at their isometric stretch (f_l held: the "1D steady curve");
 :meth:`~surrogate.bundle.HillBundle.steady_stress_at_L0` the steady state at fibre stretch 1
@@ -59,11 +69,13 @@ import numpy as np
 
 from .params import RMAX, ParameterError
 
-__all__ = ["INTRINSIC_LOADS", "INTRINSIC_FIT", "SETTLE_MARGIN", "OVERRUN", "Ramp", "read_at_L0", "design_ramps"]
+__all__ = ["INTRINSIC_LOADS", "INTRINSIC_FIT", "INTRINSIC_GRIPS", "SETTLE_MARGIN", "OVERRUN", "Ramp", "read_at_L0", "design_ramps"]
 
 #: load fractions (of the isometric stress at L0) whose steady velocities sample the intrinsic
 #: curve: 0.05-0.8, the range the hyperbola is fitted over
 INTRINSIC_LOADS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+#: the FE grips of the intrinsic ramps (module doc): lateral-free end sections
+INTRINSIC_GRIPS = "free"
 #: how the intrinsic Hill fit is made (``homogenize.fit_hill`` arguments)
 INTRINSIC_FIT = {"space": "velocity", "fixed": ("P0",)}
 #: the ramp's settling time is this times the 1D model's converged one

@@ -322,13 +322,49 @@ def summarise(lv: Levels, runs: Runs, calib: dict, slack_fit_rows: list, crossva
     return summary
 
 
+def intrinsic_tables(ps, lv: "Levels", fe: FEResults, ramps: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``intrinsic_points`` and ``intrinsic_params`` of the levels with intrinsic ramps (``ramps``:
+    level -> :class:`surrogate.intrinsic.Ramp` list): the FE's points, the 1D model's with the
+    same physics through the same ramps (``multi_hill_matrix``), and the input law's steady curve
+    with its CEs at their isometric stretch at the same velocities (``hill_input``,
+    :meth:`HillBundle.steady_stress`), each fitted by :func:`homogenize.intrinsic.fit_intrinsic`."""
+    from homogenize.intrinsic import fit_intrinsic, model_points
+    pts, fits = [], []
+    fe_pts = pd.DataFrame(fe.intrinsic_rows)
+    for lev, rs in ramps.items():
+        hb = lv.models[lev]
+        design = {"design_load_fraction": [r.load_fraction for r in rs],
+                  "start_length_L0": [r.start_length_L0 for r in rs], "settle_s": [r.settle_s for r in rs]}
+        P_iso = hb.isometric_stress()
+        V = np.array([r.V_L0_per_s for r in rs])
+        steady = pd.DataFrame({"V_L0_per_s": V, "stress_kPa": hb.steady_stress(V)})
+        frames = {"multi_hill_matrix": (model_points(hb.with_matrix(ps.matrix), rs), P_iso),
+                  "hill_input": (steady.assign(load_fraction=steady.stress_kPa / P_iso), P_iso)}
+        if not fe_pts.empty and (fe_pts.level == lev).any():
+            g = fe_pts[fe_pts.level == lev].sort_values("design_load_fraction")
+            frames = {"fe": (g, float(g.P_iso_kPa.iloc[0])), **frames}
+        for model, (df, P0) in frames.items():
+            cols = {"level": lev, "model": model, "P0_kPa": P0}
+            if model != "fe":
+                df = df.assign(**design)
+            pts.append(df.assign(**cols)[["level", "model", "design_load_fraction", "V_L0_per_s", "stress_kPa",
+                                          "load_fraction", "P0_kPa", "start_length_L0", "settle_s"]])
+            try:
+                fits.append(hill_params_row(lev, model, fit_intrinsic(df.V_L0_per_s, df.stress_kPa, P0,
+                                                                      conf_interval=True)))
+            except FitError as e:
+                log.warning("intrinsic fit %s/%s failed: %s", lev, model, e)
+    return (pd.concat(pts, ignore_index=True) if pts else pd.DataFrame()), pd.DataFrame(fits)
+
+
 def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe: FEResults, progress: bool = True,
-            window_fe=None) -> dict:
+            window_fe=None, intrinsic_ramps: dict | None = None) -> dict:
     """Fits, surrogate runs, tables, parameter files and figures. Returns a summary dict.
 
     ``fe``: the FE results (:func:`workflows.stages.fe_results`; empty without FE).
     ``window_fe``: ``([(load_fraction, DataFrame)], P_iso_kPa)`` of the window study's FE
-    bundle clamps (``window_study.enabled``), or None."""
+    bundle clamps (``window_study.enabled``), or None. ``intrinsic_ramps``: level -> the
+    intrinsic curve's ramps (:func:`workflows.stages.intrinsic_level_cases`), or None."""
     lv = Levels.of(cfg, surrogate_models(cfg, ps, bm, sec), fe)
     runs = Runs(fv_rows=list(fe.fv_rows), slack_rows=list(fe.slack_rows),
                 traces={(lev, "fe"): tr for lev, tr in fe.traces.items()},
@@ -356,6 +392,12 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe: FEResults, progress: boo
     slack_fit_rows = slack_lines(sl)
     crossval = cross_validation(lv, fv, runs, calib, bm, sec)
     write_tables(out, fv, runs, crossval, sl, slack_fit_rows, calib_tables, wstudy)
+    intrinsic = None
+    if intrinsic_ramps:
+        ipts, ifits = intrinsic_tables(ps, lv, fe, intrinsic_ramps)
+        write_table("intrinsic_points", ipts, out)
+        write_table("intrinsic_params", ifits, out)
+        intrinsic = ifits
     # surrogate parameter files, and the bundle as OpenSim / MuJoCo muscles
     files = export_surrogate(cfg, ps, lv.models["bundle"], equivalents.get("bundle"),
                              runs.fits.get(("bundle", lv.ref["bundle"])), out,
@@ -366,7 +408,15 @@ def analyse(cfg: RunConfig, ps, bm, sec, out: Path, fe: FEResults, progress: boo
     if cfg.figures:
         figs = figures.all_figures(out / "figures", fv, runs.fits, runs.traces, sl, slack_fit_rows, lv.models,
                                    lv.ref, runs.P_iso, wstudy, section=sec)
-    return summarise(lv, runs, calib, slack_fit_rows, crossval, files, figs, out)
+    summary = summarise(lv, runs, calib, slack_fit_rows, crossval, files, figs, out)
+    if intrinsic is not None and len(intrinsic):
+        for r in intrinsic.itertuples():
+            summary["levels"].setdefault(r.level, {}).setdefault("intrinsic", {})[r.model] = {
+                "P0_kPa": r.P0_kPa, "Vmax_L0_per_s": r.Vmax_L0_per_s, "Vmax_L0_per_s_se": r.Vmax_L0_per_s_se,
+                "kc": r.kc, "kc_se": r.kc_se}
+            log.info("intrinsic %s/%s: Vmax %.3f +- %.2g L0/s, k_c %.2f +- %.2g", r.level,
+                     r.model, r.Vmax_L0_per_s, r.Vmax_L0_per_s_se, r.kc, r.kc_se)
+    return summary
 
 
 def bundle_window_study(cfg, ps, hb, window_fe, calibrated) -> pd.DataFrame:

@@ -303,15 +303,20 @@ def _run_stage(stage: str, args) -> int:
     fibre_cases = st.fibre_cases(cfg, ps, out)
     bundle_cases = st.bundle_cases(cfg, ps, out)
     window_cases = st.window_cases(cfg, ps) if stage in ("pipeline", "bundle", "crossval") else []
+    from .analysis import surrogate_models
+    level_cases = {"single_fiber": fibre_cases, "bundle": bundle_cases}.get(stage, fibre_cases + bundle_cases)
+    intrinsic_cases, ramps = st.intrinsic_level_cases(cfg, ps, surrogate_models(cfg, ps, bm, sec), level_cases)
     if stage == "crossval" and not no_fe and not any(store.done(c) for c in fibre_cases + bundle_cases):
         print(f"error: no finished FE cases for this configuration in {out}/cases; run "
               f"'python -m workflows.fibre' and 'python -m workflows.bundle' with the same "
               f"options first, or pass --no-fe", file=sys.stderr)
         return 2
-    want = {"pipeline": [] if no_fe else bundle_cases + fibre_cases + window_cases, "single_fiber": fibre_cases,
-            "bundle": bundle_cases + window_cases, "crossval": []}[stage]
+    want = {"pipeline": [] if no_fe else bundle_cases + fibre_cases + window_cases + intrinsic_cases,
+            "single_fiber": fibre_cases + intrinsic_cases, "bundle": bundle_cases + window_cases + intrinsic_cases,
+            "crossval": []}[stage]
     if stage == "crossval" and not no_fe:          # recompute the damaged cases it would read
-        want = [c for c in fibre_cases + bundle_cases + window_cases if store.check(c)[0] == "damaged"]
+        want = [c for c in fibre_cases + bundle_cases + window_cases + intrinsic_cases
+                if store.check(c)[0] == "damaged"]
     # crossval has no --workers / --scheduler: it recomputes its (few) damaged cases serially
     scheduler, workers = getattr(args, "scheduler", None), getattr(args, "workers", 0)
     client = None
@@ -341,9 +346,11 @@ def _run_stage(stage: str, args) -> int:
             if client is not None:
                 client.close()
         walls["fe_sweep" if stage == "pipeline" else stage] = sweep.wall_s
+        from .runner import case_name
         if window_cases:            # the window study's share of the FE work (sum of its case times)
-            from .runner import case_name
             walls["window_study_fe_cases_s"] = sum(sweep.case_wall_s.get(case_name(c), 0.0) for c in window_cases)
+        if intrinsic_cases:         # the intrinsic curve's share (sum of its case times)
+            walls["intrinsic_fe_cases_s"] = sum(sweep.case_wall_s.get(case_name(c), 0.0) for c in intrinsic_cases)
         extra["fe_cases"] = sweep.to_dict()
         extra["case_sha256"] = sweep.case_sha256
         log.info("FE cases: %s in %.0f s", sweep_counts(sweep), sweep.wall_s)
@@ -351,13 +358,14 @@ def _run_stage(stage: str, args) -> int:
     if stage in ("pipeline", "crossval"):
         t0 = time.perf_counter()
         from .analysis import analyse
-        fe = st.FEResults() if no_fe else st.fe_results(fibre_cases + bundle_cases, store, cfg)
+        fe = st.FEResults() if no_fe else st.fe_results(fibre_cases + bundle_cases + intrinsic_cases, store, cfg)
         if not no_fe:
             missing = sorted({c.level for c in fibre_cases + bundle_cases} - set(fe.info))
             if missing:
                 log.warning("no FE results for level(s) %s: the surrogate is their reference", missing)
         wtr = None if no_fe else st.window_traces(window_cases, store)
-        summary = analyse(cfg, ps, bm, sec, out, fe, progress=not args.no_progress, window_fe=wtr)
+        summary = analyse(cfg, ps, bm, sec, out, fe, progress=not args.no_progress, window_fe=wtr,
+                          intrinsic_ramps=ramps)
         walls["homogenise_surrogate_crossval"] = time.perf_counter() - t0
         extra["summary"] = summary
     elif sweep is not None:

@@ -75,6 +75,12 @@ Config file (all keys optional; relative paths are relative to the file)::
     loads = [0.1, 0.25, 0.4]         # default: the bundle loads
     windows = [[0.02, 0.05], [0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]   # s after the release
 
+    [intrinsic]                      # intrinsic_points.csv, intrinsic_params.csv: the curve a
+    enabled = true                   # whole-muscle model receives (surrogate.intrinsic: ramps
+                                     # through L0, scaled with the kinetics); quick: true; paper:
+                                     # false (the source bundle's ramps cost ~20x the preset)
+    loads = [0.05, 0.1, 0.2, 0.4, 0.6, 0.8]  # loads (of P_iso) whose steady velocities it samples
+
     [analysis]
     surrogate_dt_s = 1e-4            # time step of the lumped surrogate's protocols
     clamp_window = {t_start_s = 0.02, t_end_s = 0.05}   # homogenize.LoadClampWindow fields
@@ -118,6 +124,8 @@ _HEADLINE_WINDOW = {"t_start_s": 0.02, "t_end_s": 0.05, "shortening_budget_L0": 
 _REGION = {"centre_um": None, "radius_um": None, "n_fibres": None, "mesh_pixel_per_fibre_diameter": None,
            "synthetic_fibres": 19}
 _PAPER_LOADS = [0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95]
+# loads of a run's intrinsic curve (surrogate.intrinsic): six of the maps' ten, over the same range
+_INTRINSIC_LOADS = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8)
 
 #: the [bundle] keys of a segmented section's cleaning and typing (fullfem.mesh.section.load_section)
 _SECTION_DEFAULTS = {"section_kind": "labels", "section_gaps": "ecm", "section_gap_width_um": 4.0,
@@ -140,6 +148,7 @@ PRESETS: dict[str, dict] = {
         "fe": {"fibre_stretch": "full", "grips": "clamped"},
         "window_study": {"enabled": True, "duration_s": 0.3, "dt_max_s": 2e-3, "loads": None,
                          "windows": _WINDOWS},
+        "intrinsic": {"enabled": True, "loads": list(_INTRINSIC_LOADS)},
         "analysis": {"surrogate_dt_s": 1e-4, "clamp_window": _HEADLINE_WINDOW, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True, "musculoskeletal": True, "musculoskeletal_per_unit": False},
         "physiology": {"temperature_C": 12.0, "P0_scale": {}, "area_scale": {}, "activation": {}},
@@ -159,6 +168,7 @@ PRESETS: dict[str, dict] = {
         "fe": {"fibre_stretch": "full", "grips": "clamped"},
         "window_study": {"enabled": False, "duration_s": 0.3, "dt_max_s": 1e-3, "loads": None,
                          "windows": _WINDOWS},
+        "intrinsic": {"enabled": False, "loads": list(_INTRINSIC_LOADS)},
         "analysis": {"surrogate_dt_s": 5e-5, "clamp_window": _HEADLINE_WINDOW, "slack_threshold": 0.01},
         "output": {"vtu": True, "figures": True, "musculoskeletal": True, "musculoskeletal_per_unit": False},
         "physiology": {"temperature_C": 12.0, "P0_scale": {}, "area_scale": {}, "activation": {}},
@@ -188,7 +198,7 @@ RESOLUTION_RULES = {
                      "them, plus the window study's 0.3 s clamps (SPEC 8: the long windows)"),
 }
 
-_SECTIONS = {"fibre", "bundle", "fe", "window_study", "analysis", "output", "physiology", "region"}
+_SECTIONS = {"fibre", "bundle", "fe", "window_study", "intrinsic", "analysis", "output", "physiology", "region"}
 _TOP = {"preset", "params_file"} | _SECTIONS
 
 
@@ -299,6 +309,8 @@ class RunConfig:
     window_dt_max_s: float
     window_loads: tuple
     windows: tuple
+    intrinsic: bool
+    intrinsic_loads: tuple
     surrogate_dt_s: float
     clamp_window: dict
     slack_threshold: float
@@ -593,6 +605,11 @@ def load_config(preset: str | None = None, config_file=None, params_file=None,
                               f"window_study.duration_s = {w_dur!r}")
         windows.append((w0, w1))
 
+    it = raw["intrinsic"]
+    if not isinstance(it["enabled"], bool):
+        raise ConfigError(f"config: 'intrinsic.enabled' = {it['enabled']!r} must be true or false")
+    it_loads = tuple(_fractions("intrinsic.loads", it["loads"], 3))
+
     win = a["clamp_window"]
     wfields = {fl.name: fl for fl in dataclasses.fields(LoadClampWindow)}
     _check_keys("analysis.clamp_window", win, wfields)
@@ -622,7 +639,7 @@ def load_config(preset: str | None = None, config_file=None, params_file=None,
         fibre_stretch=fe["fibre_stretch"], grips=fe["grips"], window_study=ws["enabled"],
         window_duration_s=w_dur, window_dt_max_s=w_dtm,
         window_loads=w_loads if w_loads is not None else tuple(_fractions("bundle.loads", b["loads"], 3)),
-        windows=tuple(windows),
+        windows=tuple(windows), intrinsic=it["enabled"], intrinsic_loads=it_loads,
         surrogate_dt_s=_num("analysis.surrogate_dt_s", a["surrogate_dt_s"]), clamp_window=win,
         slack_threshold=thr, vtu=o["vtu"], figures=o["figures"], musculoskeletal=o["musculoskeletal"],
         musculoskeletal_per_unit=o["musculoskeletal_per_unit"], config_file=cfile, raw=raw,

@@ -59,17 +59,18 @@ def _fit(curve: IntrinsicCurve, model: str, pts: pd.DataFrame) -> None:
 
 
 def intrinsic_curves(configs: dict, out: Path, *, workers=None, progress: bool = False, desc: str = "intrinsic",
-                     design=None) -> dict:
+                     design=None, grips: str | None = None) -> dict:
     """``{label: IntrinsicCurve}`` of ``configs`` (``{label: RunConfig}``): every configuration's
     ramps designed with its 1D model (``design``: keyword arguments of ``design_ramps``), their FE
-    cases run in one sweep into ``out/cases`` (resumed), then read and fitted."""
+    cases run in one sweep into ``out/cases`` (resumed; ``grips``: other than the intrinsic
+    protocol's lateral-free ones, for comparison), then read and fitted."""
     t0 = time.perf_counter()
     models, cases, ramps = {}, {}, {}
     for lab, cfg in configs.items():
         hb, ps = bundle_model(cfg)
         models[lab] = (cfg, hb)
         ramps[lab] = design_ramps(hb, **(design or {}))
-        cases[lab] = intrinsic_cases(bundle_cases(cfg, ps)[0], ramps[lab])
+        cases[lab] = intrinsic_cases(bundle_cases(cfg, ps)[0], ramps[lab], grips)
     log.info("%s: ramps of %d configuration(s) designed with the 1D model, %.0f s", desc, len(configs),
              time.perf_counter() - t0)
     store = CaseStore(out)

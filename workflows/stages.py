@@ -162,12 +162,33 @@ def bundle_cases(cfg: RunConfig, ps, run_dir: Path | None = None) -> list[FECase
     return out
 
 
-def intrinsic_cases(base: FECase, ramps) -> list[FECase]:
+def intrinsic_cases(base: FECase, ramps, grips: str | None = None) -> list[FECase]:
     """The intrinsic protocol's ramps (:func:`surrogate.intrinsic.design_ramps` of the level's 1D
-    model) on the specimen of ``base`` (a case of the level, e.g. ``bundle_cases(...)[0]``):
-    kind ``intrinsic_ramp``, label ``ramp-p<load>``, the ramp's fields as protocol arguments."""
+    model) on the specimen of ``base`` (a case of the level, e.g. ``bundle_cases(...)[0]``) with
+    lateral-free grips (:data:`surrogate.intrinsic.INTRINSIC_GRIPS`): kind ``intrinsic_ramp``,
+    label ``ramp-p<load>``, the ramp's fields as protocol arguments (``grips``: other grips, for
+    comparison)."""
+    from surrogate.intrinsic import INTRINSIC_GRIPS
+    spec = {**base.specimen, "grips": grips or INTRINSIC_GRIPS}
     return [base.replace(label=f"ramp-p{r.load_fraction:.4g}", kind="intrinsic_ramp", vtu_dir=None,
-                         protocol=r.to_dict()) for r in ramps]
+                         specimen=spec, protocol=r.to_dict()) for r in ramps]
+
+
+def intrinsic_level_cases(cfg: RunConfig, ps, models: dict, cases: list[FECase]) -> tuple[list[FECase], dict]:
+    """The intrinsic curve's ramps (``intrinsic.loads``) of every level with cases in ``cases``,
+    each designed with the level's 1D model with the same physics (``models[level]``, the
+    analysis' lumped model, with the matrix in parallel) and run on the level's specimen:
+    ``(cases, {level: ramps})``; none when ``intrinsic.enabled`` is false."""
+    from surrogate.intrinsic import design_ramps
+    if not cfg.intrinsic:
+        return [], {}
+    out, ramps = [], {}
+    for c in cases:
+        if c.level in ramps or c.level not in models or c.study:
+            continue
+        ramps[c.level] = design_ramps(models[c.level].with_matrix(ps.matrix), loads=cfg.intrinsic_loads)
+        out += intrinsic_cases(c, ramps[c.level])
+    return out, ramps
 
 
 def window_cases(cfg: RunConfig, ps) -> list[FECase]:

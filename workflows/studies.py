@@ -50,7 +50,7 @@ import pandas as pd
 from homogenize import FitError, fit_hill, load_clamp_velocity, write_table
 from homogenize.intrinsic import fit_intrinsic, model_points
 from homogenize.tables import crossval_from_fv_points
-from surrogate.intrinsic import design_ramps
+from surrogate.intrinsic import INTRINSIC_GRIPS, design_ramps
 from surrogate.params import DATA_DIR, read_toml
 
 from .config import ConfigError, check_out_dir, load_config
@@ -254,7 +254,8 @@ def map_points(spec: dict | None = None) -> tuple[list[dict], list[dict]]:
 def map_table(table: pd.DataFrame, points: list[dict]) -> pd.DataFrame:
     """``bundle_maps.csv`` of a map sweep's fit table: per point its coordinates, the FE's
     ``protocol_<q>`` and ``intrinsic_<q>`` (with ``_se``) of every map quantity, the protocol's
-    window (``protocol_window_start_s``, ``protocol_window_end_s``) and the FE grips."""
+    window (``protocol_window_start_s``, ``protocol_window_end_s``) and each quantity's FE grips
+    (``protocol_grips``: the run's, clamped; ``intrinsic_grips``: lateral-free)."""
     from surrogate.maps import COORDS, QUANTITIES
     cols = list(QUANTITIES) + [f"{q}_se" for q in QUANTITIES]
     fe = {qt: table[(table.model == "fe") & (table.quantity == qt)].set_index("point") for qt in MAP_QUANTITIES}
@@ -269,7 +270,7 @@ def map_table(table: pd.DataFrame, points: list[dict]) -> pd.DataFrame:
                         for k in cols})
         w = cfg.clamp_window or {}
         row.update(protocol_window_start_s=w.get("t_start_s", np.nan), protocol_window_end_s=w.get("t_end_s", np.nan),
-                   grips=cfg.grips)
+                   protocol_grips=cfg.grips, intrinsic_grips=INTRINSIC_GRIPS)
         rows.append(row)
     return pd.DataFrame(rows)
 

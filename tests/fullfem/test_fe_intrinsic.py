@@ -8,7 +8,7 @@ from fullfem.specimen.protocols import StepControl, fibre_specimen
 from homogenize.intrinsic import fit_intrinsic, intrinsic_point, model_points
 from surrogate import load_parameter_set
 from surrogate.bundle import HillBundle
-from surrogate.intrinsic import design_ramps, read_at_L0
+from surrogate.intrinsic import INTRINSIC_GRIPS, design_ramps, read_at_L0
 from surrogate.temperature import at_temperature
 
 PS = load_parameter_set()
@@ -47,22 +47,40 @@ def test_homogeneous_ramp_reads_the_1d_model(free_fast):
         assert pt["stress_kPa"] == pytest.approx(o.stress_kPa, rel=1e-3)
 
 
-def test_clamped_bundle_ramp_is_close_to_the_1d_model():
-    """The quick preset's bundle (clamped ends) at 37 C: within 0.5 % of the 1D model at L0 (the
-    clamped ends' 3D effect; a load clamp's is 3.4-3.9 %), and so is the fit."""
+def test_mixed_bundle_with_free_grips_reads_the_1d_model():
+    """The quick preset's bundle (fast and slow fibres bonded) at 37 C with the intrinsic protocol's
+    lateral-free grips: homogeneous, so each ramp's tension at L0 is the 1D model's to 1e-3 and
+    the three points' fit to 3e-3."""
     ps = at_temperature(PS, 37.0)
-    sp = bundle_specimen(params=ps, preset="coarse", mesh_pixel_um=10.0, n_axial=2)
+    sp = bundle_specimen(params=ps, preset="coarse", mesh_pixel_um=10.0, n_axial=2, grips=INTRINSIC_GRIPS)
     hb = bundle_surrogate(sp, per="type").with_matrix(ps.matrix)
     P_iso = sp.isometric_state()
-    assert P_iso == pytest.approx(hb.isometric_stress(), rel=1e-6)
+    assert P_iso == pytest.approx(hb.isometric_stress(), rel=1e-9)
     ramps = design_ramps(hb, loads=(0.1, 0.3, 0.6))
     fe = [intrinsic_point(sp.ramp(r.V_L0_per_s, r.start_length_L0, r.duration_s,
                                   StepControl(dt_max_s=r.dt_max_s)), P_iso)["stress_kPa"] for r in ramps]
     one = model_points(hb, ramps)
-    np.testing.assert_allclose(fe, one.stress_kPa, rtol=5e-3)
+    np.testing.assert_allclose(fe, one.stress_kPa, rtol=1e-3)
     V = [r.V_L0_per_s for r in ramps]
     f_fe, f_1d = fit_intrinsic(V, fe, P_iso), fit_intrinsic(V, one.stress_kPa, hb.isometric_stress())
-    assert f_fe.Vmax_L0_per_s == pytest.approx(f_1d.Vmax_L0_per_s, rel=5e-3)
+    assert f_fe.Vmax_L0_per_s == pytest.approx(f_1d.Vmax_L0_per_s, rel=3e-3)   # three points: 1.7e-3
+
+
+def test_clamped_ends_bias_the_reading_why_the_protocol_frees_them():
+    """With the source's clamped ends the long stretched start (1.19 L0 here) leaves the ends and
+    the middle at different stretches as the fibre passes L0: at a light load the reading is far
+    above the homogeneous one (+17 % measured on the coarse slow fibre), a property of the holding."""
+    hb = HillBundle([PS["slow"]], [1.0]).with_matrix(PS.matrix)
+    r = design_ramps(hb, loads=(0.05,))[0]
+    one = model_points(hb, [r]).stress_kPa.iloc[0]
+    read = {}
+    for grips in ("clamped", "free"):
+        sp = fibre_specimen(PS["slow"], preset="coarse", grips=grips)
+        P_iso = sp.isometric_state()
+        read[grips] = intrinsic_point(sp.ramp(r.V_L0_per_s, r.start_length_L0, r.duration_s,
+                                              StepControl(dt_max_s=r.dt_max_s)), P_iso)["stress_kPa"]
+    assert read["free"] == pytest.approx(one, rel=1e-3)
+    assert read["clamped"] > 1.1 * one
 
 
 def test_bad_ramps_are_named(free_fast):

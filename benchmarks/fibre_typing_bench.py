@@ -7,7 +7,7 @@ run) and on ``arm26.osim`` with the illustrative table of ``examples/`` (6 Thele
 after the imports (numpy, scipy, pandas, opensim, the bundle map read once).
 
 Run: ``python benchmarks/fibre_typing_bench.py [--repeats 5] [--models DIR] [--out FILE]``
-(medians of the repeats; default models ../shared/models, output
+(medians of the repeats; default models: the shipped data/models, output
 benchmarks/out/fibre_typing_bench.json).
 """
 from __future__ import annotations
@@ -20,12 +20,13 @@ import warnings
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+from surrogate.musculoskeletal.composition import MODELS_DIR  # noqa: E402
 
 
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--models", default=str(ROOT.parent / "shared" / "models"))
+    p.add_argument("--models", default=str(MODELS_DIR))
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "out" / "fibre_typing_bench.json"))
     a = p.parse_args(argv)
     import opensim  # noqa: F401  (an import, not part of the timed work)

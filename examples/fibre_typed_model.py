@@ -1,7 +1,7 @@
 """A fibre-typed copy of a whole OpenSim model: each muscle's top speed and force-velocity shape
 from its fibre-type composition and the temperature.
 
-The gait model of ``../shared/models/`` (18 Millard2012EquilibriumMuscle muscles; Ajay Seth,
+The gait model shipped in ``data/models/`` (18 Millard2012EquilibriumMuscle muscles; Ajay Seth,
 CC BY 3.0, its credits kept and one line added) and the shipped composition table
 ``data/muscle_composition.csv`` (published type I fibre proportions, each with its source) stand
 for your own model and table. Run::
@@ -20,10 +20,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from surrogate.musculoskeletal.composition import SHIPPED_MODELS
 from surrogate.musculoskeletal.fibre_typing import fibre_type_model
 
 ROOT = Path(__file__).resolve().parents[1]
-GAIT_MODEL = ROOT.parent / "shared" / "models" / "gait10dof18musc.osim"
+GAIT_MODEL = SHIPPED_MODELS["gait10dof18musc"]
 
 
 def main(argv=None) -> int:

@@ -28,3 +28,25 @@ def test_citation_version_is_the_package_version():
 
 def test_changelog_has_the_current_version():
     assert f"## [{_pyproject()['version']}]" in (ROOT / "CHANGELOG.md").read_text()
+
+
+def test_nothing_points_outside_the_repository():
+    """A user's clone has no ../shared: what the README, examples, benchmarks and tests use ships
+    in the repository (the two OpenSim models under data/models, with their credits)."""
+    import subprocess
+    try:
+        out = subprocess.run(["git", "grep", "-n", "-I", "../shared", "--", "."], cwd=ROOT, capture_output=True,
+                             text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        out = None
+    if out is not None and out.returncode in (0, 1):
+        hits = [ln for ln in out.stdout.splitlines() if not ln.startswith("tests/test_project_files.py")]
+    else:                                            # not a git checkout: read the files
+        hits = [f"{p.relative_to(ROOT)}" for p in ROOT.rglob("*") if p.is_file() and ".venv" not in p.parts
+                and ".git" not in p.parts and p.suffix in (".py", ".md", ".toml", ".csv", ".cff", ".yml")
+                and p.name != "test_project_files.py" and "../shared" in p.read_text(errors="ignore")]
+    assert not hits, hits
+    models = ROOT / "data" / "models"
+    for name in ("arm26.osim", "gait10dof18musc.osim"):
+        assert "<credits>" in (models / name).read_text()
+    assert "CC BY 3.0" in (models / "README.md").read_text()

@@ -36,7 +36,7 @@ REFERENCE_DIR = Path(__file__).resolve().parent.parent / "data" / "reference"
 # The musculoskeletal tables are left out: what they hold depends on whether OpenSim / MuJoCo
 # are installed (the check table, and the Millard2012 rows, which are fitted through OpenSim)
 TABLES = ("hill_params", "fv_points", "crossval", "slack", "slack_fit", "calibration", "bundle_window_study",
-          "fit_sensitivity")
+          "fit_sensitivity", "intrinsic_points", "intrinsic_params")
 TOLERANCES = {
     # primary results: the FE states are converged to a relative residual of 1e-8, and a
     # change of the solution path (linear solver, isometric step sequence) moves them by

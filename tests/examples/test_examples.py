@@ -6,8 +6,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from surrogate.musculoskeletal.composition import SHIPPED_MODELS
+
 ROOT = Path(__file__).resolve().parents[2]
-GAIT_MODEL = ROOT.parent / "shared" / "models" / "gait10dof18musc.osim"
+GAIT_MODEL = SHIPPED_MODELS["gait10dof18musc"]
 
 
 def _example(name):
@@ -48,7 +50,6 @@ def test_own_section(tmp_path, capsys):
 
 
 @pytest.mark.skipif(importlib.util.find_spec("opensim") is None, reason="opensim is not installed")
-@pytest.mark.skipif(not GAIT_MODEL.is_file(), reason=f"{GAIT_MODEL} is not there")
 def test_fibre_typed_model(tmp_path, capsys):
     assert _example("fibre_typed_model").main(["--out", str(tmp_path)]) == 0
     assert "16 muscles fibre-typed" in capsys.readouterr().out

@@ -1,5 +1,5 @@
 """Fibre-typed whole models (issue 30): the composition table, the .osim and MJCF edits, their
-bad inputs, and (where opensim imports and ../shared/models exists) the check in OpenSim on
+bad inputs, and (where opensim imports) the check in OpenSim on the shipped models
 arm26 (Thelen2003) and gait10dof18musc (Millard2012), with forward simulations."""
 import math
 import warnings
@@ -13,16 +13,14 @@ import pytest
 from surrogate import ParameterError, load_parameter_set
 from surrogate.maps import BundleMap
 from surrogate.musculoskeletal import tool_check as tc
-from surrogate.musculoskeletal.composition import GROUPS, load_composition, slow_area_fraction
+from surrogate.musculoskeletal.composition import GROUPS, MODELS_DIR, load_composition, slow_area_fraction
 from surrogate.musculoskeletal.fibre_typing import (REFERENCE_SLOW_FRACTION, SUPPORTED, fibre_type_mujoco,
                                                     fibre_type_opensim)
 
 ROOT = Path(__file__).resolve().parents[2]
-MODELS = ROOT.parent / "shared" / "models"
+MODELS = MODELS_DIR
 ARM, GAIT = MODELS / "arm26.osim", MODELS / "gait10dof18musc.osim"
 HAVE = tc.available()
-needs_models = pytest.mark.skipif(not ARM.exists() or not GAIT.exists(),
-                                  reason=f"the OpenSim models folder {MODELS} is absent")
 needs_opensim = pytest.mark.skipif(not HAVE["opensim"], reason="opensim is not installed")
 needs_mujoco = pytest.mark.skipif(not HAVE["mujoco"], reason="mujoco is not installed")
 PS = load_parameter_set()
@@ -98,7 +96,6 @@ def test_composition_bad_input(tmp_path):
 
 
 # ---------------------------------------------------------------------------- OpenSim edit (no opensim)
-@needs_models
 def test_arm26_thelen_mapping_and_anatomy_unchanged(tmp_path):
     comp = _table(tmp_path, [("biceps_long", "BIClong", 0.25), ("brachialis", "BRA", 0.75)])
     r = fibre_type_opensim(ARM, comp, 30.0, out_dir=tmp_path / "out")
@@ -121,7 +118,6 @@ def test_arm26_thelen_mapping_and_anatomy_unchanged(tmp_path):
     assert cred_new.startswith(cred_old.rstrip()) and cred_new.count("\n") == cred_old.count("\n") + 1
 
 
-@needs_models
 def test_specific_tension_scales_max_isometric_force(tmp_path):
     comp = _table(tmp_path, [("brachialis", "BRA", 0.9)])
     r = fibre_type_opensim(ARM, comp, out_dir=tmp_path, specific_tension=True)
@@ -130,7 +126,6 @@ def test_specific_tension_scales_max_isometric_force(tmp_path):
     assert math.isclose(f_new / f_old, _map(0.9)["P0_kPa"] / _map(REFERENCE_SLOW_FRACTION)["P0_kPa"], rel_tol=1e-9)
 
 
-@needs_models
 def test_opensim_bad_inputs(tmp_path):
     comp = _table(tmp_path, [("brachialis", "BRA", 0.5), ("calf", "calf", 0.5), ("neck", "neck", 0.4)])
     with pytest.warns(UserWarning, match=r"no muscle for composition-table muscle\(s\) \['calf', 'neck'\]"):
@@ -154,7 +149,6 @@ def test_opensim_bad_inputs(tmp_path):
         assert s.endswith("Muscle")
 
 
-@needs_models
 def test_cli_writes_files_and_refuses_bad_input(tmp_path, capsys):
     from workflows.musculoskeletal import main
     comp = _table(tmp_path, [("brachialis", "BRA", 0.5)])
@@ -179,16 +173,22 @@ MJCF = """<mujoco model="two">
 
 
 @needs_mujoco
-def test_mujoco_vmax_from_the_map_checked_with_mj_forward(tmp_path):
+def test_mujoco_vmax_fitted_to_the_map_checked_with_mj_forward(tmp_path):
+    """MuJoCo's fixed curve shape: vmax is the least-squares fit to the map's intrinsic hyperbola
+    (surrogate.musculoskeletal.mujoco_fv.fit_vmax), and mj_forward's force is the twin's with it."""
     import mujoco
+    from surrogate.musculoskeletal.mujoco_fv import fit_vmax
     from surrogate.musculoskeletal.tool_models import MuJoCoMuscle
     src = tmp_path / "two.xml"
     src.write_text(MJCF)
     comp = _table(tmp_path, [("soleus", "soleus", 0.6)])
     r = fibre_type_mujoco(src, comp, 25.0, out_dir=tmp_path / "o")
-    vmax = _map(0.6, T=25.0)["Vmax_L0_per_s"]
+    mp = _map(0.6, T=25.0)
+    ratio, emax, _ = fit_vmax(mp["kc"])
+    vmax = ratio * mp["Vmax_L0_per_s"]
     ch = r.changes.set_index("muscle")
-    assert ch.loc["soleus_r", "old"] == 3.0 and math.isclose(ch.loc["soleus_r", "new"], vmax)
+    assert ch.loc["soleus_r", "old"] == 3.0 and math.isclose(ch.loc["soleus_r", "new"], vmax, rel_tol=1e-12)
+    assert math.isclose(ch.loc["soleus_r", "fv_fit_max_abs_error"], emax) and emax > 0.05
     assert ch.loc["other", "property"] == "(unchanged)"
     m = mujoco.MjModel.from_xml_path(str(r.path))
     d = mujoco.MjData(m)
@@ -214,7 +214,6 @@ def gait_typed(tmp_path_factory):
         return fibre_type_opensim(GAIT, out_dir=tmp_path_factory.mktemp("gait"))
 
 
-@needs_models
 @needs_opensim
 def test_gait_millard_force_velocity_in_opensim(gait_typed):
     from surrogate.musculoskeletal.fibre_check import force_velocity_check
@@ -227,7 +226,6 @@ def test_gait_millard_force_velocity_in_opensim(gait_typed):
     assert (e["fibre_typed"] < 0.1).all()
 
 
-@needs_models
 @needs_opensim
 def test_gait_fibre_typed_runs_forward(gait_typed):
     from surrogate.musculoskeletal.fibre_check import simulate
@@ -235,7 +233,6 @@ def test_gait_fibre_typed_runs_forward(gait_typed):
     assert math.isclose(d["time_s"].iloc[-1], 0.5) and np.isfinite(d["pelvis_ty"]).all()
 
 
-@needs_models
 @needs_opensim
 def test_arm26_in_opensim_check_and_burst(tmp_path):
     from workflows.musculoskeletal import run
@@ -268,7 +265,6 @@ def _degroote_copy(src, dst):
     return dst
 
 
-@needs_models
 @needs_opensim
 def test_degroote_gets_vmax_only_and_keeps_its_shape(tmp_path):
     from surrogate.musculoskeletal.fibre_check import force_velocity_check

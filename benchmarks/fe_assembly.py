@@ -41,13 +41,19 @@ def main(argv=None):
     ap.add_argument("--ny", type=int, default=20)
     ap.add_argument("--nz", type=int, default=52)
     ap.add_argument("--repeat", type=int, default=5, help="assemblies to time")
-    ap.add_argument("--solvers", default="amg,superlu,pardiso,lu_reuse")
+    ap.add_argument("--solvers", default="amg,superlu,pardiso,lu_reuse",
+                    help="comma-separated linear solvers to compare on the tangent; '' times the assembly only")
     ap.add_argument("--step-solver", default="amg", help="linear solver of the passive Newton step")
     ap.add_argument("--tol", type=float, default=1e-8, help="relative tolerance of iterative solvers")
     ap.add_argument("--superlu-max-dofs", type=float, default=30000,
                     help="skip superlu above this size (67k dofs took > 17 min and > 5 GB on 2 shared cores)")
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "out" / "fe_assembly.json"))
     args = ap.parse_args(argv)
+    from fullfem.solve.linear import LINEAR_SOLVERS
+    args.solvers = [x.strip() for x in args.solvers.split(",") if x.strip()]
+    unknown = [x for x in args.solvers if x not in LINEAR_SOLVERS]
+    if unknown:
+        ap.error(f"--solvers: unknown linear solver(s) {unknown}; known: {sorted(LINEAR_SOLVERS)}")
     warnings.filterwarnings("ignore", module="pyamg")
 
     ps = load_parameter_set()
@@ -93,11 +99,12 @@ def main(argv=None):
           f" {t_scatter:.3f} s); residual only {t_resid:.3f} s")
 
     # linear-solver comparison on the free-free tangent of the passive equilibrium (SPD)
-    K, B = prob.tangent(1.0, 0.0)
-    b = rng.standard_normal(K.shape[0]) * np.sqrt(np.abs(K.diagonal()))
-    print(f"passive-equilibrium free-free tangent: {K.shape[0]} dofs, nnz {K.nnz}")
-    results = {}
-    for name in args.solvers.split(","):
+    results, K = {}, None
+    if args.solvers:
+        K, B = prob.tangent(1.0, 0.0)
+        b = rng.standard_normal(K.shape[0]) * np.sqrt(np.abs(K.diagonal()))
+        print(f"passive-equilibrium free-free tangent: {K.shape[0]} dofs, nnz {K.nnz}")
+    for name in args.solvers:
         if name == "superlu" and K.shape[0] > args.superlu_max_dofs:
             print(f"  superlu  skipped: {K.shape[0]} dofs > --superlu-max-dofs {args.superlu_max_dofs:.0f}")
             results[name] = dict(available=True, skipped=True)
@@ -122,7 +129,7 @@ def main(argv=None):
         print(f"  {name:8s} {dt:7.2f} s   rel. residual {rel:.1e}{extra}")
         results[name] = dict(available=True, t_s=dt, rel_residual=rel,
                              iterations=getattr(solver, "last_iterations", None))
-    out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=int(K.shape[0]),
+    out = dict(args=vars(args), n_nodes=mesh.n_nodes, n_elements=m, n_eq=bc.n_eq, n_free=None if K is None else int(K.shape[0]),
                nnz=prob.pattern.nnz, t_setup_s=t_setup, t_passive_step_s=t_step, passive_step_iterations=rec.iterations, t_assembly_s=times, t_assembly_median_s=float(np.median(times)),
                t_element_kernel_s=t_kernel, t_element_kernel_us_per_hex=1e6 * t_kernel / m, t_scatter_s=t_scatter, t_residual_only_s=t_resid,
                linear_solvers=results, numba_threads=int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1)))

@@ -9,7 +9,7 @@ for your own model and table. Run::
     python examples/fibre_typed_model.py [MODEL.osim] [--temperature 37] [--out DIR]
 
 It writes ``DIR/<model>_fibre_typed.osim`` and ``DIR/changes.csv`` (default
-``examples/out/fibre_typed``) and prints, per changed muscle, the slow area fraction it was
+``results/examples/fibre_typed`` in the working folder) and prints, per changed muscle, the slow area fraction it was
 given and its max contraction velocity before and after. The same from the command line:
 ``python -m workflows.musculoskeletal MODEL.osim``. The Millard2012 force-velocity curve is
 fitted through OpenSim's own curve object, so this needs ``opensim`` (the test extra).
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("model", nargs="?", default=str(GAIT_MODEL), help="OpenSim model (default: the gait model)")
     ap.add_argument("--temperature", type=float, default=37.0, help="muscle temperature, C")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "out" / "fibre_typed"))
+    ap.add_argument("--out", default=str(Path("results") / "examples" / "fibre_typed"))
     a = ap.parse_args(argv)
     typed = fibre_type_model(a.model, None, a.temperature, out_dir=a.out)
     ch = typed.changes

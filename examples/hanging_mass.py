@@ -178,7 +178,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bundle", default=None, help="surrogate_bundle.toml of a run (default: the input "
                     "fibre types at the synthetic section's area fractions, matrix in parallel)")
-    ap.add_argument("--out", default="examples/out", help="output folder (default examples/out)")
+    ap.add_argument("--out", default="results/examples/hanging_mass",
+                    help="output folder (default results/examples/hanging_mass in the working folder)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

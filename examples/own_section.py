@@ -9,7 +9,7 @@ stain ``data/segmented_example_mhc1.png``) stands for your own files. Run::
 It prints what the cleaning did (the rows of ``section_report.csv``), the stain's typing, the
 extracellular matrix's share, and the coarse bundle mesh of the N whole fibres nearest the
 section's centre, and writes ``DIR/section_report.csv`` and ``DIR/fibre_table.csv`` (default
-``examples/out``). The same from the command line: ``python -m workflows.pipeline --config
+``results/examples/own_section`` in the working folder). The same from the command line: ``python -m workflows.pipeline --config
 data/studies/segmented_example.toml``.
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ from surrogate.params import DATA_DIR
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n-fibres", type=int, default=19, help="whole fibres to mesh (default 19)")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
+    ap.add_argument("--out", default=str(Path("results") / "examples" / "own_section"))
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -41,3 +41,26 @@ def test_readme_is_a_front_door():
     for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", README):
         if "://" not in target:
             assert (ROOT / target).exists(), f"README links to {target}, which is not there"
+
+
+def test_readme_shell_commands_run(tmp_path):
+    """A newcomer's first hour: every ``python -m workflows.*`` command of the README's shell blocks
+    (optional ``[...]`` arguments left out, ``--out`` sent to a temporary folder) runs from the
+    repository with nothing outside it (the set-up commands are CI's own)."""
+    cmds = []
+    for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+        for line in block.splitlines():
+            line = line.strip()
+            if line.startswith("python -m workflows."):
+                cmds.append(re.sub(r"\s*\[[^\]]*\]", "", line))
+    assert len(cmds) >= 2, cmds
+    for i, cmd in enumerate(cmds):
+        args = cmd.split()[1:]
+        if "--out" in args:
+            args[args.index("--out") + 1] = str(tmp_path / f"run{i}")
+        else:
+            args += ["--out", str(tmp_path / f"run{i}")]
+        if args[1] == "workflows.pipeline":
+            args += ["--no-progress", "-q"]
+        out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=900)
+        assert out.returncode == 0, f"{cmd}:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}"

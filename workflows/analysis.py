@@ -435,8 +435,12 @@ def bundle_window_study(cfg, ps, hb, window_fe, calibrated) -> pd.DataFrame:
         P_iso[name] = m.isometric_stress()
     ws = window_study(traces, P_iso, "bundle", cfg.windows)
     for r in ws.itertuples():
-        log.info("window study %s %s: Vmax %.4f +- %.2g L0/s, k_c %.2f +- %.2g (%d points)", r.model, r.window,
-                 r.Vmax_L0_per_s, r.Vmax_L0_per_s_se, r.kc, r.kc_se, r.n_points)
+        if math.isfinite(r.Vmax_L0_per_s):
+            log.info("window study %s %s: Vmax %.4f +- %.2g L0/s, k_c %.2f +- %.2g (%d points)", r.model, r.window,
+                     r.Vmax_L0_per_s, r.Vmax_L0_per_s_se, r.kc, r.kc_se, r.n_points)
+        else:                        # not an error: the window lies beyond the traces or holds too few points
+            log.info("window study %s %s: no fit (%d points in the window; a fit needs 3)", r.model, r.window,
+                     r.n_points)
     return ws
 
 

@@ -74,11 +74,11 @@ OPENBLAS_NUM_THREADS (default 1).
 
 def add_options(ap: argparse.ArgumentParser, stage: str) -> None:
     ap.add_argument("--preset", choices=["quick", "paper", "paper_window"], default=None,
-                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, the window study on "
-                         "the coarse bundle, about 20-30 s on 2 cores (serial) with a warm numba cache, "
+                    help="quick: coarse meshes, 6 loads, 50 ms clamps, 3 slack steps, the window study and "
+                         "the intrinsic curve on the coarse meshes, about 20-30 s on 2 cores (serial) with a warm numba cache, "
                          "about 40-45 s on the first run, which compiles it (default); "
                          "paper: source resolutions (cylinder and bundle preset 'source', 12 loads, 50 ms "
-                         "clamps with 2 ms steps: SPEC 8's rule, the coarsest step that moves no headline "
+                         "clamps with 2 ms steps: the presets' resolution rule (docs/theory.md, section 8), the coarsest step that moves no headline "
                          "quantity by more than 0.2 %% against half of it; 5 slack steps), "
                          "about 3-4 min on 2 cores with MKL PARDISO (pip install .[pardiso]), longer without; "
                          "paper_window: the paper meshes with 100 ms clamps and 1 ms steps, plus the window "

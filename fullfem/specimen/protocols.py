@@ -232,7 +232,7 @@ class Specimen:
         body is not undeformed at this state: the deviatoric fibre stress dilates the nearly
         incompressible matrix (J ~ 1 + P/(6 k_mv)). Computed once (at L0) and reused by every
         release. Away from L0 (not kept) the first step stretches the resting body to its length by
-        continuation (:meth:`_continued_step`); the releases and ramps start from these states.
+        continuation (as a release that Newton cannot take at once); the releases and ramps start from these states.
         """
         L = float(length_L0)
         if not (np.isfinite(L) and L > 0):

@@ -382,6 +382,9 @@ def write_typed(model: MjcfModel, edits: dict, out_path, credit: str) -> Path:
                     el.set("dyntype", "muscle")
                     el.set("biastype", "muscle")
                     el.set("dynprm", " ".join(_g(x) for x in by_index[i].dynprm))
+                    if "ctrlrange" not in el.attrib:         # the <muscle> shortcut's control range
+                        el.set("ctrllimited", "true")
+                        el.set("ctrlrange", "0 1")
                 if "gaintype" in e:
                     el.set("gaintype", e["gaintype"])
                 for k in ("gainprm", "biasprm"):

@@ -26,6 +26,9 @@ clamp_window = {t_start_s = 0.005, t_end_s = 0.02}
 duration_s = 0.06
 windows = [[0.01, 0.03], [0.03, 0.06]]
 
+[intrinsic]
+enabled = false
+
 [output]
 vtu = true
 """

@@ -9,7 +9,10 @@ Needs ``opensim`` (imported inside the functions).
   pennation 0 and the tendon slack length cut to 0.1 % of the optimal fibre length: the fibre
   then stays at its optimal length and moves at the slider's speed, so OpenSim's steady force
   (:mod:`surrogate.musculoskeletal.tool_check`'s fibre-state solve) at shortening speed
-  u x the map's Vmax, over its isometric force, is the muscle's force-velocity curve alone. It
+  u x the map's Vmax, less the passive fibre force of that state, over the same at u = 0, is the
+  muscle's active force-velocity curve alone (the passive force is not the curve's: DeGroote-
+  Fregly's passive curve starts at 0.2 optimal lengths and carries 1.8 % of the maximum isometric
+  force at the optimal length; Thelen's and Millard's carry none there; fibre damping stays in). It
   is compared with the map's hyperbola (1 - u)/(1 + k_c u) at the same composition, temperature
   and activation (both types at ``a``); rows of ``model_check.csv`` (:data:`CHECK_COLUMNS`).
 - :func:`simulate`: a forward simulation of a model with constant excitations of named muscles
@@ -30,7 +33,7 @@ from ..maps import BundleMap
 from .export import slider_document, slider_path_xml
 from .fibre_typing import FibreTypedModel, map_inputs
 
-__all__ = ["CHECK_COLUMNS", "force_velocity_check", "simulate", "coordinate_path"]
+__all__ = ["CHECK_COLUMNS", "force_velocity_check", "simulate", "coordinate_path", "as_degroote"]
 
 CHECK_COLUMNS = ["muscle", "muscle_class", "model_file", "activation", "slow_area_fraction", "temperature_C",
                  "intrinsic_Vmax_L0_per_s", "intrinsic_kc", "max_abs_error", "rms_error", "n_points"]
@@ -71,7 +74,8 @@ def _slider_muscle(el: ET.Element, workdir: Path, tag: str) -> tuple[Path, float
 def force_velocity_check(typed: FibreTypedModel, original_path, *, activations=(1.0, 0.5), n_points: int = 11,
                          u_max: float = 0.95, workdir=None, bundle_map: BundleMap | None = None) -> pd.DataFrame:
     """OpenSim's steady force-velocity curve of every changed muscle, fibre-typed and original,
-    against the map's hyperbola (module doc); error = OpenSim F(v)/F(0) - hyperbola(u) at
+    against the map's hyperbola (module doc); error = OpenSim (F - F_passive)(v) / (F - F_passive)(0)
+    - hyperbola(u) at
     u = 0..``u_max`` of the map's Vmax at that activation. Rows of :data:`CHECK_COLUMNS`."""
     from .tool_check import OpenSimMuscle
     bmap = bundle_map or BundleMap()
@@ -89,8 +93,8 @@ def force_velocity_check(typed: FibreTypedModel, original_path, *, activations=(
             for a in activations:
                 mp = map_inputs([s], T, activation=a, bundle_map=bmap).iloc[0]
                 speed = u * mp["vmax_lopt_per_s"] * lopt                  # m/s shortening
-                F = np.array([m.steady_force(a, 1.0, -v / L0) for v in speed])
-                err = F / F[0] - hill_hyperbola(u, float(mp["intrinsic_kc"]))
+                F, Fp = np.array([m.steady_force(a, 1.0, -v / L0, passive=True) for v in speed]).T
+                err = (F - Fp) / (F[0] - Fp[0]) - hill_hyperbola(u, float(mp["intrinsic_kc"]))
                 rows.append({"muscle": name, "muscle_class": m.kind, "model_file": which, "activation": a,
                              "slow_area_fraction": s, "temperature_C": T,
                              "intrinsic_Vmax_L0_per_s": float(mp["intrinsic_Vmax_L0_per_s"]),
@@ -98,6 +102,23 @@ def force_velocity_check(typed: FibreTypedModel, original_path, *, activations=(
                              "max_abs_error": float(np.max(np.abs(err))),
                              "rms_error": float(np.sqrt(np.mean(err ** 2))), "n_points": n_points})
     return pd.DataFrame(rows, columns=CHECK_COLUMNS)
+
+
+def as_degroote(src, dst) -> Path:
+    """A copy of the OpenSim model ``src`` at ``dst`` with its Thelen2003 muscles turned into
+    DeGrooteFregly2016Muscle, the anatomy and the properties both classes share kept (neither
+    shipped model uses the class: the DeGroote check runs on arm26 turned so)."""
+    keep = ("appliesForce", "min_control", "max_control", "GeometryPath", "max_isometric_force",
+            "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal", "max_contraction_velocity")
+    tree = ET.parse(src)
+    for el in tree.getroot().iter():
+        if el.tag == "Thelen2003Muscle":
+            el.tag = "DeGrooteFregly2016Muscle"
+            for c in list(el):
+                if c.tag not in keep:
+                    el.remove(c)
+    tree.write(dst)
+    return Path(dst)
 
 
 def coordinate_path(model, name: str) -> str:

@@ -22,8 +22,11 @@ pennation, paths, and max isometric force unless ``specific_tension``):
   velocities -1..0 with OpenSim's own curve object (this needs ``opensim``); the eccentric
   properties stay (the isometric slope is shared by both sides, so the eccentric branch near
   0 changes with it); the model's fibre damping stays;
-- ``DeGrooteFregly2016Muscle``: max contraction velocity only: its force-velocity curve has a
-  fixed shape (no k_c);
+- ``DeGrooteFregly2016Muscle``: max contraction velocity only, **fitted** as for MuJoCo: its
+  force-velocity curve has a fixed shape (no k_c), so ``max_contraction_velocity = r(k_c) Vmax``
+  least-squares fitted to the hyperbola over the shortening range
+  (:func:`.mujoco_fv.fit_vmax` with ``curve="DeGrooteFregly2016Muscle"``), its residual in
+  ``changes.csv``;
 - MuJoCo muscles (every spelling: ``<muscle>``, ``<general>`` with muscle gain, or a class
   default that makes one; :mod:`.mjcf` reads them with ``mujoco.MjSpec`` where it imports, else
   by the same rules from the XML): ``vmax`` **fitted**, not copied: MuJoCo's curve has a fixed
@@ -392,9 +395,15 @@ def fibre_type_opensim(model_path, composition=None, temperature_C: float = 37.0
         row = lambda p, o, v, note="", **extra: rows.append({**_row(n, c, p, o, v, hits[n], inp, note), **extra})
         vmax = float(inp["vmax_lopt_per_s"])
         exact = {"fv_fit_max_abs_error": 0.0, "fv_fit_rms_error": 0.0} if c == "Thelen2003Muscle" else {}
+        note = "Vmax_L0_per_s / lopt_L0 (optimal fibre lengths / s)"
+        if c == "DeGrooteFregly2016Muscle":
+            r, emax, erms = fit_vmax(float(inp["intrinsic_kc"]), c)
+            vmax *= r
+            exact = {"fv_fit_max_abs_error": emax, "fv_fit_rms_error": erms}
+            note = (f"fitted: {r:.4f} x Vmax_L0_per_s / lopt_L0, DeGrooteFregly2016's fixed force-velocity shape "
+                    f"least squares against the map's hyperbola over the shortening range (shape fixed, no kc)")
         row("max_contraction_velocity", _set(el, "max_contraction_velocity", vmax,
-                                             OPENSIM_DEFAULTS["max_contraction_velocity"]), vmax,
-            "Vmax_L0_per_s / lopt_L0 (optimal fibre lengths / s)", **exact)
+                                             OPENSIM_DEFAULTS["max_contraction_velocity"]), vmax, note, **exact)
         if c == "Thelen2003Muscle":
             af = 1.0 / float(inp["intrinsic_kc"])
             row("Af", _set(el, "Af", af, OPENSIM_DEFAULTS["Af"]), af, "1 / kc; FmaxTendonStrain, Flen untouched",
@@ -408,8 +417,6 @@ def fibre_type_opensim(model_path, composition=None, temperature_C: float = 37.0
             for p, v in new.items():
                 row(f"ForceVelocityCurve.{p}", _set(fv, p, v, OPENSIM_DEFAULTS["ForceVelocityCurve"][p]), v,
                     "fitted to the map's hyperbola (1 - u)/(1 + kc u); eccentric properties and damping untouched")
-        else:
-            rows[-1]["note"] += "; DeGrooteFregly2016: force-velocity shape fixed, only Vmax mapped"
         if specific_tension:
             f0 = float(el.find("max_isometric_force").text)
             new_f0 = f0 * float(inp["specific_tension_ratio"])

@@ -348,8 +348,7 @@ def write_typed(model: MjcfModel, edits: dict, out_path, credit: str) -> Path:
             for k in ("gainprm", "biasprm"):
                 if k in e:
                     getattr(a, k)[:_NPRM] = np.asarray(e[k], float)
-        spec.meshdir, spec.texturedir = dirs["meshdir"], dirs["texturedir"]
-        root = ET.fromstring(spec.to_xml())
+        root = ET.fromstring(spec.to_xml())         # compiles: asset paths as the source has them
         # MjSpec writes 6 significant digits: the edited vectors again at full precision
         names = {model.actuators[i].name: e for i, e in edits.items() if model.actuators[i].name}
         for sec in root.iter("actuator"):
@@ -359,7 +358,6 @@ def write_typed(model: MjcfModel, edits: dict, out_path, credit: str) -> Path:
                     for k in ("gainprm", "biasprm"):
                         if k in e:
                             el.set(k, " ".join(_g(x) for x in e[k]))
-        text = ET.tostring(root, encoding="unicode")
     else:
         tree = copy.deepcopy(model.tree)
         root = tree.getroot()
@@ -390,13 +388,13 @@ def write_typed(model: MjcfModel, edits: dict, out_path, credit: str) -> Path:
                 for k in ("gainprm", "biasprm"):
                     if k in e:
                         el.set(k, " ".join(_g(x) for x in e[k]))
-        comp = root.find("compiler")
-        if comp is None:
-            comp = ET.Element("compiler")
-            root.insert(0, comp)
-        comp.attrib.pop("assetdir", None)
-        comp.set("meshdir", dirs["meshdir"])
-        comp.set("texturedir", dirs["texturedir"])
-        text = ET.tostring(root, encoding="unicode")
+    comp = root.find("compiler")
+    if comp is None:
+        comp = ET.Element("compiler")
+        root.insert(0, comp)
+    comp.attrib.pop("assetdir", None)
+    comp.set("meshdir", dirs["meshdir"])
+    comp.set("texturedir", dirs["texturedir"])
+    text = ET.tostring(root, encoding="unicode")
     out_path.write_text(f"<!--\n{header}\n-->\n{text}")
     return out_path

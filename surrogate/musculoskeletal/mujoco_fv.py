@@ -35,7 +35,7 @@ from scipy.optimize import minimize_scalar
 
 from ..hill import hill_hyperbola
 
-__all__ = ["FIT_POINTS", "mujoco_fv", "exact_fv", "fit_vmax", "exact_gain_prm", "exact_gain", "install_exact_gain",
+__all__ = ["FIT_POINTS", "FIXED_SHAPE_CURVES", "mujoco_fv", "exact_fv", "fit_vmax", "exact_gain_prm", "exact_gain", "install_exact_gain",
            "uninstall_exact_gain"]
 
 #: velocities of the vmax fit: u = 0..1 of the intrinsic Vmax
@@ -59,23 +59,46 @@ def exact_fv(V, kc, fvmax=1.2):
     return np.where(V <= 0.0, np.where(V <= -1.0, 0.0, con), mujoco_fv(V, fvmax))
 
 
+def _degroote_fv(V):
+    """DeGroote-Fregly's curve; OpenSim bounds the normalised fibre velocity at -1 (its factor
+    there is 5e-4: the fibre cannot shorten faster)."""
+    from .tool_models import DeGrooteFregly2016
+    return DeGrooteFregly2016.fv(np.maximum(np.asarray(V, float), -1.0))
+
+
+#: the fixed-shape curves :func:`fit_vmax` fits, of ``V`` = velocity / vmax (lengthening positive)
+FIXED_SHAPE_CURVES = {"mujoco": mujoco_fv, "DeGrooteFregly2016Muscle": _degroote_fv}
+
+
 @lru_cache(maxsize=512)
-def _fit(kc: float) -> tuple:
+def _fit(kc: float, curve: str) -> tuple:
     target = np.array([hill_hyperbola(float(u), kc) for u in FIT_POINTS])
+    fv = FIXED_SHAPE_CURVES[curve]
 
     def err(r):
-        return float(np.sum((mujoco_fv(-FIT_POINTS / r) - target) ** 2))
+        return float(np.sum((fv(-FIT_POINTS / r) - target) ** 2))
 
     sol = minimize_scalar(err, bounds=(0.05, 20.0), method="bounded", options={"xatol": 1e-10})
-    d = mujoco_fv(-FIT_POINTS / sol.x) - target
+    d = fv(-FIT_POINTS / sol.x) - target
     return float(sol.x), float(np.abs(d).max()), float(np.sqrt(np.mean(d * d)))
 
 
-def fit_vmax(kc: float) -> tuple[float, float, float]:
-    """``(r, max_abs, rms)``: MuJoCo's ``vmax = r Vmax`` least-squares fitted to the hyperbola of
-    curvature ``kc`` over ``u = 0..1`` (:data:`FIT_POINTS`), and the residual in units of the
-    isometric force."""
-    return _fit(round(float(kc), 12))
+def fit_vmax(kc: float, curve: str = "mujoco") -> tuple[float, float, float]:
+    """``(r, max_abs, rms)``: a fixed-shape curve's ``vmax = r Vmax`` least-squares fitted to the
+    hyperbola of curvature ``kc`` over ``u = 0..1`` (:data:`FIT_POINTS`), and the residual in units
+    of the isometric force. ``curve``: "mujoco" (MuJoCo's ``(1 + V)^2``) or
+    "DeGrooteFregly2016Muscle" (OpenSim's DeGroote-Fregly curve, also fixed in shape).
+
+    Examples
+    --------
+    >>> r, e, _ = fit_vmax(8.53, "DeGrooteFregly2016Muscle")
+    >>> round(r, 3), round(e, 3)
+    (0.523, 0.09)
+    """
+    if curve not in FIXED_SHAPE_CURVES:
+        from ..params import ParameterError
+        raise ParameterError(f"fit_vmax: curve {curve!r}, rule: one of {list(FIXED_SHAPE_CURVES)}")
+    return _fit(round(float(kc), 12), curve)
 
 
 def exact_gain_prm(gainprm, Vmax_L0_per_s: float, kc: float) -> np.ndarray:

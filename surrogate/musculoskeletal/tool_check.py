@@ -113,11 +113,16 @@ class OpenSimMuscle:
         self._fibre_velocity(x)                    # leave the state at the root, realized
         return x
 
-    def steady_force(self, a, length_L0, velocity_L0_per_s):
+    def steady_force(self, a, length_L0, velocity_L0_per_s, *, passive: bool = False):
+        """Steady tendon force (N); with ``passive``, also the passive fibre force along the
+        tendon (N, the elastic element only: damping stays in the first) of the same state."""
         self._set(a, length_L0 * self.L0, velocity_L0_per_s * self.L0)
         if self.solve_fibre(velocity_L0_per_s * self.L0, length_L0 * self.L0) is None:
-            return 0.0
-        return self.muscle.getTendonForce(self.state)
+            return (0.0, 0.0) if passive else 0.0
+        F = self.muscle.getTendonForce(self.state)
+        if not passive:
+            return F
+        return F, self.muscle.getPassiveFiberForceAlongTendon(self.state)
 
 
 def opensim_steady_force(path, muscle: str, activation, length_L0, velocity_L0_per_s) -> np.ndarray:

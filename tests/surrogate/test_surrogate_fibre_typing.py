@@ -250,29 +250,37 @@ def test_arm26_in_opensim_check_and_burst(tmp_path):
     assert mo["fibre_typed"].iloc[-1] < mo["original"].iloc[-1] - 0.1
 
 
-def _degroote_copy(src, dst):
-    """arm26 with its Thelen muscles turned into DeGrooteFregly2016Muscle (common properties kept)."""
-    keep = ("appliesForce", "min_control", "max_control", "GeometryPath", "max_isometric_force",
-            "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal", "max_contraction_velocity")
-    tree = ET.parse(src)
-    for el in tree.getroot().iter():
-        if el.tag == "Thelen2003Muscle":
-            el.tag = "DeGrooteFregly2016Muscle"
-            for c in list(el):
-                if c.tag not in keep:
-                    el.remove(c)
-    tree.write(dst)
-    return dst
-
-
 @needs_opensim
 def test_degroote_gets_vmax_only_and_keeps_its_shape(tmp_path):
-    from surrogate.musculoskeletal.fibre_check import force_velocity_check
-    dg = _degroote_copy(ARM, tmp_path / "arm26_dg.osim")
+    from surrogate.musculoskeletal.fibre_check import as_degroote, force_velocity_check
+    dg = as_degroote(ARM, tmp_path / "arm26_dg.osim")
     comp = _table(tmp_path, [("biceps_long", "BIClong", 0.3)])
     r = fibre_type_opensim(dg, comp, out_dir=tmp_path / "o")
     ch = r.changes[r.changes["muscle"] == "BIClong"]
     assert list(ch["property"]) == ["max_contraction_velocity"] and "shape fixed" in ch["note"].iloc[0]
     c = force_velocity_check(r, dg, activations=(1.0,), n_points=7).set_index("model_file")["max_abs_error"]
-    # the top speed moves towards the map's, the fixed curve shape stays: the lost part, measured
+    # vmax fitted to the map's hyperbola, the fixed curve shape stays: the lost part, measured
     assert c["fibre_typed"] < c["original"] and c["fibre_typed"] > 0.05
+    # OpenSim's curve is the one the fit used: its residual over the fit's points is the reported one
+    full = force_velocity_check(r, dg, activations=(1.0,), n_points=101, u_max=1.0).set_index("model_file")
+    assert full.loc["fibre_typed", "rms_error"] == pytest.approx(ch["fv_fit_rms_error"].iloc[0], rel=0.03)
+    assert full.loc["fibre_typed", "rms_error"] < full.loc["original", "rms_error"]
+
+
+def test_opensim_section_override_default_fraction_and_summary(tmp_path):
+    """OpenSim alike: --section takes a muscle's composition from a typed cross-section (the FE
+    stage's loader), --default-slow-fraction types the muscles no table names, and the summary
+    lists what happened."""
+    from workflows.musculoskeletal import main, section_fraction
+    s, credit = section_fraction(ROOT / "data" / "studies" / "segmented_example.toml")
+    assert 0.3 < s < 0.7 and "31 fibres" in credit
+    comp = _table(tmp_path, [("brachialis", "BRA", 0.5)])
+    r = fibre_type_opensim(ARM, comp, out_dir=tmp_path / "o", overrides={"BIClong": (s, credit)},
+                           default_slow_fraction=0.4)
+    ch = r.changes[r.changes.property == "Af"].set_index("muscle")
+    assert ch.loc["BIClong", "rule"] == f"section ({credit})" and math.isclose(ch.loc["BIClong", "slow_area_fraction"], s)
+    assert ch.loc["BRA", "rule"] == "name" and ch.loc["TRIlong", "rule"].startswith("default")
+    assert r.summary["typed"] == 6 and sorted(r.summary["defaulted"]) == ["BICshort", "TRIlat", "TRIlong", "TRImed"]
+    assert main([str(ARM), "--composition", str(comp), "--out", str(tmp_path / "c"), "--section",
+                 f"BIClong={ROOT / 'data' / 'studies' / 'segmented_example.toml'}"]) == 0
+    assert main([str(ARM), "--out", str(tmp_path / "d")]) == 1          # the shipped table names no arm muscle

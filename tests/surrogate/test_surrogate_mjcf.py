@@ -217,7 +217,7 @@ def test_cli_summary_exit_codes_and_section(tmp_path, fixture_model, capsys):
     ch = pd.read_csv(tmp_path / "o" / "changes.csv")
     assert ch.loc[ch.muscle == "vaslat_r", "rule"].iloc[0].startswith("section (section segmented_example.toml")
     none = tmp_path / "none.xml"
-    none.write_text('<mujoco><worldbody><body><joint name="j"/><geom size="0.1" mass="1"/></body></worldbody>'
+    none.write_text('<mujoco><worldbody><body><joint name="j" limited="true" range="-1 1"/><geom size="0.1" mass="1"/></body></worldbody>'
                     '<actuator><muscle name="mystery" joint="j"/></actuator></mujoco>')
     assert main([str(none), "--out", str(tmp_path / "n")]) == 1
     assert "none typed" in capsys.readouterr().err

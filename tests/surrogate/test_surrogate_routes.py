@@ -58,9 +58,12 @@ def test_shipped_map_intrinsic_vmax_falls_with_the_slow_fraction_at_37C():
 
 
 def test_the_protocol_quantity_stays_in_the_map_named_apart():
-    """The 20-50 ms window is kept beside the intrinsic curve (for the paper and experiments):
-    at 37 C it is far slower, at 12 C close to it."""
+    """The 20-50 ms window is kept beside the intrinsic curve (for the paper and experiments). At
+    37 C it reports every composition's Vmax far below the intrinsic one (measured 0.45-0.71 of
+    it); at 12 C the pure fibre types are within 10 % (0.94, 0.90: the window's force-length drift)
+    while mixed bundles are still sharing out their load (0.65-0.76)."""
     i, p = BundleMap(), BundleMap(quantity="protocol")
-    warm = [float(p(s, 1, 1, 37.0)["Vmax_L0_per_s"][0] / i(s, 1, 1, 37.0)["Vmax_L0_per_s"][0]) for s in FRACTIONS]
-    cold = [float(p(s, 1, 1, 12.0)["Vmax_L0_per_s"][0] / i(s, 1, 1, 12.0)["Vmax_L0_per_s"][0]) for s in FRACTIONS]
-    assert max(warm) < 0.8 and min(cold) > 0.85, (warm, cold)
+    ratio = lambda s, T: float(p(s, 1, 1, T)["Vmax_L0_per_s"][0] / i(s, 1, 1, T)["Vmax_L0_per_s"][0])
+    assert max(ratio(s, 37.0) for s in FRACTIONS) < 0.75
+    assert min(ratio(0.0, 12.0), ratio(1.0, 12.0)) > 0.88
+    assert max(ratio(s, 12.0) for s in (0.25, 0.5, 0.75)) < 0.8

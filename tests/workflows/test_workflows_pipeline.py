@@ -391,3 +391,31 @@ def test_verify_a_clean_and_a_damaged_run_folder(serial_run, tmp_path):
     assert f"missing: cases/{gone.name}" in lines
     assert "4 damaged or missing file(s)" in r.stderr
     assert run_module("workflows.pipeline", "--verify", tmp_path / "nowhere").returncode == 2
+
+
+def test_intrinsic_stage_tables(tmp_path):
+    """The `[intrinsic]` stage on the tiny configuration: its ramps run as FE cases (lateral-free
+    grips) and land in intrinsic_points.csv and intrinsic_params.csv, FE against the 1D model with
+    the same physics (to 1e-3) and the input law's steady curve; the protocol's hill_params.csv is
+    the same as without the stage."""
+    from homogenize import read_table
+    from workflows_tiny import TINY_FAST
+    text = TINY_FAST.replace("[intrinsic]\nenabled = false\n", "[intrinsic]\nenabled = true\nloads = [0.1, 0.4, 0.8]\n")
+    cfg = write_config(tmp_path, text)
+    out = tmp_path / "run"
+    r = run_module("workflows.pipeline", "--config", cfg, "--out", out, "--workers", "0", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    pts, fits = read_table("intrinsic_points", out), read_table("intrinsic_params", out)
+    assert set(pts.level) == {"fibre_fast", "bundle"} and set(pts.model) == {"fe", "multi_hill_matrix", "hill_input"}
+    assert (pts.groupby(["level", "model"]).size() == 3).all()
+    assert (pts.start_length_L0 > 1.0).all() and (pts.settle_s > 0).all()
+    a = pts[pts.model == "fe"].set_index(["level", "design_load_fraction"]).stress_kPa
+    b = pts[pts.model == "multi_hill_matrix"].set_index(["level", "design_load_fraction"]).stress_kPa
+    assert ((a / b - 1).abs() < 1e-3).all(), (a / b - 1)
+    assert set(fits.fit_space) == {"velocity"} and set(fits.free_params) == {"Vmax+kc"}
+    assert len(fits) == 6 and (fits.Vmax_L0_per_s > 0).all()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["stages_wall_s"]["intrinsic_fe_cases_s"] > 0
+    cases = [json.loads(p.read_text()) for p in (out / "cases").glob("*ramp*.json")]
+    assert len(cases) == 6 and {c["case"]["specimen"]["grips"] for c in cases} == {"free"}
+    assert all(c["case"]["kind"] == "intrinsic_ramp" for c in cases)

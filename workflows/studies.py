@@ -306,10 +306,53 @@ def run_maps(out: Path, workers: int | None = None, progress: bool = True, spec:
                                  "load_fraction": float("nan"), "value_a": a, "value_b": b, "abs_error": b - a,
                                  "rel_error": (b - a) / abs(a)})
     write_table("crossval", pd.concat(cv + [pd.DataFrame(rows)], ignore_index=True), out)
+    if held:
+        maps_summary(out, spec)
     _record(out, "maps", sweep)
     log.info("maps: %d grid + %d held-out points, FE %s, %.0f s", len(grid), len(held),
              sweep_counts(sweep), time.perf_counter() - t0)
     return pd.DataFrame(rows)
+
+
+def maps_summary(out: Path, spec: dict | None = None, rtol: float = 0.02) -> pd.DataFrame:
+    """The map's accuracy as docs/guide/studies.md reports it, from a finished map run's folder
+    ``out`` (``crossval.csv``, ``bundle_maps.csv``, ``study_maps.csv``): per quantity (protocol, intrinsic) and map
+    quantity, the relative error of the map at each chosen held-out point (the first three of
+    ``maps.toml``'s ``held_out``), the largest absolute relative error over the random ones and
+    how many are within ``rtol``, the grid's median relative standard error of the FE fits, and
+    the largest and median relative difference of the 1D model with the same physics from the FE
+    over the grid (``study_maps.csv``). Written as ``maps_summary.csv``; ``python -m workflows.studies maps --summary --out DIR``."""
+    from surrogate.maps import QUANTITIES as MQ
+    out = Path(out)
+    spec = read_toml(STUDIES_DIR / "maps.toml", "map file") if spec is None else spec
+    _, held = map_points(spec)
+    n_chosen = int(spec.get("held_out_chosen", 3))
+    cv = pd.read_csv(out / "crossval.csv")
+    cv = cv[cv.model_b == "map"]
+    grid = pd.read_csv(out / "bundle_maps.csv")
+    fits = pd.read_csv(out / "study_maps.csv")
+    fits = fits[fits.series == "grid"]
+    chosen = [p["label"] for p in held[:n_chosen]]
+    random_ = [p["label"] for p in held[n_chosen:]]
+    rows = []
+    for qt in MAP_QUANTITIES:
+        for q in MQ:
+            e = cv[cv.quantity == f"{qt}_{q}"].set_index("level")["rel_error"]
+            row = {"quantity": qt, "map_quantity": q}
+            for k, lab in enumerate(chosen):
+                row[f"chosen_{k + 1}_rel_error"] = float(e.get(lab, np.nan))
+            r = e.reindex(random_).to_numpy(float)
+            row.update(n_random=int(np.isfinite(r).sum()), random_max_abs_rel_error=float(np.nanmax(np.abs(r)))
+                       if np.isfinite(r).any() else np.nan, random_within=int(np.sum(np.abs(r) <= rtol)), rtol=rtol,
+                       grid_median_rel_se=float(np.nanmedian(grid[f"{qt}_{q}_se"] / grid[f"{qt}_{q}"].abs())))
+            f = {m: fits[(fits.model == m) & (fits.quantity == qt)].set_index("point")[q] for m in ("fe", "multi_hill_matrix")}
+            d = np.abs(f["multi_hill_matrix"].reindex(f["fe"].index) / f["fe"] - 1.0).to_numpy(float)
+            row.update(fe_vs_1d_max_abs_rel=float(np.nanmax(d)) if np.isfinite(d).any() else np.nan,
+                       fe_vs_1d_median_abs_rel=float(np.nanmedian(d)) if np.isfinite(d).any() else np.nan)
+            rows.append(row)
+    df = pd.DataFrame(rows)
+    df.to_csv(out / "maps_summary.csv", index=False, float_format="%.6g")
+    return df
 
 
 #: the fitted quantities of a study table, with their axis labels
@@ -429,6 +472,8 @@ def main(argv=None) -> int:
                     help="the study's points from FILE (format of data/studies/STUDY.toml) instead (not maps)")
     ap.add_argument("--workers", type=int, default=None, help="Dask worker processes (0: serial)")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--summary", action="store_true",
+                    help="maps: summarise the finished run in --out (maps_summary.csv) instead of running")
     a = ap.parse_args(argv)
     from .cli import setup_logging
     setup_logging(0, False)
@@ -441,8 +486,14 @@ def main(argv=None) -> int:
             print(within[["model", "quantity", "n_fibres_within", "largest_value", "largest_value_se"]].to_string(
                 index=False, float_format=lambda v: f"{v:.4g}"))
             return 0
+        if a.study == "maps" and a.summary:
+            t = maps_summary(Path(a.out or "results/studies/maps"))
+            print(t.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+            return 0
         if a.study == "maps":
             t = run_maps(Path(a.out or "results/studies/maps"), a.workers, not a.no_progress)
+            print(maps_summary(Path(a.out or "results/studies/maps")).to_string(
+                index=False, float_format=lambda v: f"{v:.4g}"))
             print(t[["level", "quantity", "value_a", "value_b", "rel_error"]].to_string(
                 index=False, float_format=lambda v: f"{v:.4g}"))
             return 0

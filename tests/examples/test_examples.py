@@ -3,6 +3,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -57,4 +58,7 @@ def test_fibre_typed_model(tmp_path, capsys):
     typed = (tmp_path / "gait10dof18musc_fibre_typed.osim").read_text()
     assert "Ajay Seth" in typed and "Fibre-typed by fibre-fem-hill" in typed      # credits kept, a line added
     v = ch[ch.property == "max_contraction_velocity"]
-    assert len(v) == 16 and (v.new.astype(float) < v.old.astype(float)).all()
+    assert len(v) == 16 and (v.old.astype(float) == 10.0).all()
+    # at 37 C the intrinsic top speed falls with the slow fraction, muscle by muscle
+    v = v.assign(new=v.new.astype(float)).drop_duplicates("slow_area_fraction").sort_values("slow_area_fraction")
+    assert len(v) >= 5 and (np.diff(v.new.to_numpy()) < 0).all()

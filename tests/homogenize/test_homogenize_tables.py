@@ -34,6 +34,11 @@ def make_tables(d: Path) -> Path:
     V = np.linspace(0.05, 0.8, 8)
     fit = fit_hill(V, hill_stress(V, 140.0, 0.9, 8.5))
     write_table("hill_params", [hill_params_row("bundle", "fe", fit)], d)
+    write_table("intrinsic_params", [hill_params_row("bundle", "fe", fit)], d)
+    write_table("intrinsic_points", [{"level": "bundle", "model": "fe", "design_load_fraction": p,
+                                      "V_L0_per_s": v, "stress_kPa": 140.0 * p, "load_fraction": p, "P0_kPa": 140.0,
+                                      "start_length_L0": 1.05, "settle_s": 0.03}
+                                     for p, v in ((0.1, 0.5), (0.4, 0.15))], d)
     fv = pd.DataFrame(_fv_rows())
     write_table("fv_points", fv, d)
     write_table("crossval", crossval_from_fv_points(fv, "fe", "surrogate"), d)
@@ -64,7 +69,7 @@ def make_tables(d: Path) -> Path:
     write_table("muscle_composition", [{"muscle": "soleus", "model_names": "soleus", "type_I_number_fraction": 0.7,
                                         "source": "a paper", "read_in": "its abstract"}], d)
     write_table("changes", [{"muscle": "soleus_r", "muscle_class": "Thelen2003Muscle", "property": p, "old": o,
-                             "new": n, "slow_area_fraction": 0.7, "temperature_C": 37.0, "kc": 9.3}
+                             "new": n, "slow_area_fraction": 0.7, "temperature_C": 37.0, "intrinsic_kc": 9.3}
                             for p, o, n in (("Af", 0.25, 0.107), ("max_contraction_velocity", 10.0, 8.1))], d)
     write_table("model_check", [{"muscle": "soleus_r", "muscle_class": "Thelen2003Muscle", "model_file": w,
                                  "activation": 1.0, "max_abs_error": e} for w, e in (("original", 0.2),

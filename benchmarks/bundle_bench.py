@@ -123,7 +123,7 @@ def run_config(preset: str, solver: str, loads, duration_s: float, dt_max_s: flo
     P_iso = spec.isometric_state()
     out.update(P_iso_kPa=P_iso, P_iso_1d_kPa=spec.P_iso_1d_kPa, t_isometric_s=time.perf_counter() - t)
     surrogate = bundle_surrogate(spec)
-    # the same with the SPEC matrix in parallel: the exact 1D counterpart of a homogeneous bundle
+    # the same with the shipped matrix in parallel: the exact 1D counterpart of a homogeneous bundle
     from surrogate import load_parameter_set
     surrogate_m = surrogate.with_matrix(load_parameter_set().matrix)
     clamps = out.setdefault("clamps", [])

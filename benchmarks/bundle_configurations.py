@@ -1,6 +1,6 @@
 """The 3D bundle against the lumped multi-Hill surrogate, split by grips and fibre stretch.
 
-For each mesh preset, fibre-stretch definition (SPEC's isochoric, or the full stretch) and
+For each mesh preset, fibre-stretch definition (the source's isochoric, or the full stretch) and
 grip condition (clamped: the source configuration; free: lateral motion free at both ends,
 the body then deforms homogeneously) it prints and writes (JSON, default
 ``benchmarks/out/bundle_configurations.json``) the bundle's isometric stress against the

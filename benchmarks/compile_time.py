@@ -4,7 +4,7 @@ Each measurement runs in a fresh process with a fresh, empty ``NUMBA_CACHE_DIR``
 loaded from a cache: what every new install, CI run and first Dask worker pays):
 
 - ``kernels``: import the FE package (the kernels with explicit signatures compile there),
-  build a small block problem (SPEC matrix, fast fibres, full stretch, mean dilatation, rigid
+  build a small block problem (shipped matrix, fast fibres, full stretch, mean dilatation, rigid
   grip) and evaluate its residual and its tangent once (what any FE run needs first); the wall
   time of the imports and that first evaluation, and numba's compile time per function
   (``numba:compile`` events: exclusive of the functions it compiled from inside, largest first);

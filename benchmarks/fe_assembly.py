@@ -1,7 +1,7 @@
 """Assembly time per Newton iteration and a linear-solver comparison on one block.
 
 Default block: 50 x 50 x 500 um meshed 20 x 20 x 52 (23,373 nodes, 20,800 hexes,
-68,796 free dofs with z = 0 clamped and a rigid grip at z = L): SPEC matrix + fast
+68,796 free dofs with z = 0 clamped and a rigid grip at z = L): shipped matrix + fast
 fibres, at the equilibrium of a passive 2 % stretch, assembled for an activation step
 (a = 1, dt = 1 ms, CE at its isometric equilibrium stretch). Only public calls:
 ``Problem.assemble`` (its ``last_assembly_s`` splits element kernel and scatter) and

@@ -8,13 +8,13 @@ For every mesh preset, fibre type (fast, slow), fibre-stretch definition and gri
 condition (clamped: the source configuration; free: lateral motion free at both ends) it
 prints and writes (JSON, default benchmarks/out/fibre_verification.json):
 
-- the isometric stress of the 3D fibre vs the 1D law (SPEC section 7), relative error;
+- the isometric stress of the 3D fibre vs the 1D law (docs/theory.md section 7), relative error;
 - per load p, the load-clamp velocity of the 3D fibre vs the exact 1D reference (the Hill
   law with the matrix in parallel, ``multi_hill_matrix``) and vs the Hill law alone (the
   matrix's share), at the same load fraction of each model's own isometric stress, all
   measured by a straight line over the same window (t in [t_a, t_b], default 20-50 ms);
 - the slack-test line (dL 9-15 %): intercept (SE extension) and slope (V0) of the 3D
-  fibre vs the 1D model with the matrix and vs SPEC section 7's SE extension;
+  fibre vs the 1D model with the matrix and vs docs/theory.md section 2's SE extension;
 - wall time per protocol.
 """
 from __future__ import annotations
@@ -63,7 +63,7 @@ def main(argv=None):
     for stretch, grips, preset, typ in configs:
         f = ps[typ]
         one_d = HillBundle([f], [1.0])
-        one_dm = one_d.with_matrix(ps.matrix)            # the exact 1D reference (SPEC section 7)
+        one_dm = one_d.with_matrix(ps.matrix)            # the exact 1D reference (docs/theory.md section 7)
         P1 = one_d.isometric_stress()
         t0 = time.perf_counter()
         sp = fibre_specimen(f, diameter_um=a.diameter_um, preset=preset, fibre_stretch=stretch, grips=grips)
@@ -103,7 +103,7 @@ def main(argv=None):
             continue
         s3, i3 = np.polyfit(dts3, a.slack, 1)
         s1, i1 = np.polyfit(dts1, a.slack, 1)
-        lm_iso = one_d.isometric_state()[0][0]      # SPEC 7: ln(1 + P/beta)/alpha k/(1+k) at lambda_f = 1
+        lm_iso = one_d.isometric_state()[0][0]      # ln(1 + P/beta)/alpha k/(1+k) at lambda_f = 1 (theory 2)
         rec["slack"] = {"dL": a.slack, "recovery_3d_s": dts3, "recovery_1d_s": dts1,
                         "intercept_3d": i3, "slope_3d_L0_per_s": s3,
                         "intercept_1d": i1, "slope_1d_L0_per_s": s1,
@@ -111,7 +111,7 @@ def main(argv=None):
                         "Vmax_L0_per_s": f.Vmax_L0_per_s}
         print(f"{stretch:9s} {grips:7s} {preset:6s} {typ}: P_iso 3d {P3:.3f} 1d {P1:.3f} kPa "
               f"({100 * (P3 / P1 - 1):+.2f} %); slack intercept 3d {i3:.4f} 1d {i1:.4f} "
-              f"SPEC7 {rec['slack']['se_extension_spec7']:.4f}; slope 3d {s3:.4f} 1d {s1:.4f}",
+              f"theory {rec['slack']['se_extension_spec7']:.4f}; slope 3d {s3:.4f} 1d {s1:.4f}",
               flush=True)
         results.append(rec)
         save(a.out, results)                  # after every configuration: a killed run keeps them

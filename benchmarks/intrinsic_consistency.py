@@ -1,9 +1,10 @@
 """Whole-muscle parameters at body temperature: the FE's intrinsic curve, the 1D law, every route.
 
 At 12, 25 and 37 C and slow area fractions 0, 0.25, 0.5, 0.75 and 1 (both fibre types fully
-active; the quick preset's bundle: 532 hexahedra, clamped grips) this script runs the FE
-bundle's intrinsic ramps and its protocol load clamps (``workflows.studies.sweep_points``, the
-maps' own sweep; cases cached in ``OUT/cases``) and prints, per temperature, the table of the
+active; the quick preset's bundle: 532 hexahedra; the intrinsic ramps with lateral-free grips,
+the protocol clamps with clamped ones) this script runs the FE bundle's intrinsic ramps and its
+protocol load clamps (``workflows.studies.sweep_points``, the maps' own sweep; cases cached in
+``OUT/cases``) and prints, per temperature, the table of the
 issue that asked for it, now with both quantities named apart:
 
 - ``typing``: the shipped map's intrinsic Vmax / k_c at the point (what ``fibre_type_model``,
@@ -105,7 +106,8 @@ def main(argv=None) -> int:
     ok_kc = bool((df.fe_vs_steady_kc.abs() <= 0.10).all())
     for T in TEMPERATURES:
         g = df[df.temperature_C == T]
-        print(f"\n{T:g} C (quick preset's bundle, clamped grips; Vmax L0/s, k_c; intrinsic = ramps through L0)")
+        print(f"\n{T:g} C (quick preset's bundle, 532 hexahedra; intrinsic: ramps through L0, lateral-free "
+              f"grips; protocol: clamped grips; Vmax L0/s, k_c)")
         print("| slow fraction | typing Vmax | FE intrinsic Vmax | 1D steady Vmax | FE/1D - 1 | typing k_c | "
               "FE intrinsic k_c | 1D steady k_c | FE/1D - 1 | protocol (20-50 ms) Vmax / k_c |")
         print("|---|---|---|---|---|---|---|---|---|---|")
@@ -125,7 +127,7 @@ def main(argv=None) -> int:
     except OSError:
         commit = ""
     (out / "intrinsic_consistency.json").write_text(json.dumps({
-        "what": "FE intrinsic curve (quick bundle, clamped grips) vs the 1D steady curve, routes, protocol",
+        "what": "FE intrinsic curve (quick bundle, lateral-free grips) vs the 1D steady curve, routes, protocol",
         "commit": commit, "wall_s": wall, "fe_within_5pct_vmax": ok_vmax, "fe_within_10pct_kc": ok_kc,
         "fe_vmax_strictly_falling": {f"{T:g}": v for T, v in monotone.items()},
         "steady_1d_vmax_strictly_falling": {f"{T:g}": v for T, v in steady_monotone.items()},

@@ -8,17 +8,18 @@ one thing:
 
 - ``settle x2``: the settling time doubled (``design_ramps(margin=2.4)``; the ramps start
   twice as far above L0): converged when nothing moves;
-- ``dt / 2``: twice the steps per ramp (120, the time step halved; SPEC 8's rule: 0.2 %);
+- ``dt / 2``: twice the steps per ramp (120, the time step halved; docs/theory.md section 8's rule: 0.2 %);
 - meshes: the quick preset's bundle (10 um pixels, 2 axial layers: the maps' mesh) against the
   ``coarse`` (10 um, 8 layers) and ``medium`` (8 um, 20 graded layers) presets, with ``--source``
-  also the source mesh (5.5 um, 28 layers; about an hour);
+  also the source mesh (5.5 um, 28 layers; hours); the medium and source meshes at the
+  ``--fine-points`` only (default slow fraction 0.5 at 37 C: a medium-mesh ramp takes minutes);
 - the source's clamped grips instead of the intrinsic protocol's lateral-free ones, on the quick
   and the coarse mesh: what the holding does to the reading (not intrinsic).
 
-Run: ``python benchmarks/intrinsic_convergence.py [--points 0.5:12,0.5:37,0:37] [--source]
-[--out DIR] [--workers 2]``; prints per point the quantities (Vmax, k_c, Vopt, Pmax) of every
-variant and their relative change against the base, writes ``OUT/intrinsic_convergence.json``
-and ``.csv`` (default ``benchmarks/out``). FE cases are cached in ``OUT/intrinsic_convergence``.
+Run: ``python benchmarks/intrinsic_convergence.py [--points 0.5:12,0.5:37,0:37]
+[--fine-points 0.5:37] [--source] [--out DIR] [--workers 2]``; prints per point the quantities
+(Vmax, k_c, Vopt, Pmax) of every variant and their relative change against the base, writes
+``OUT/intrinsic_convergence.json`` and ``.csv`` (default ``benchmarks/out``). FE cases are cached in ``OUT/intrinsic_convergence``.
 """
 from __future__ import annotations
 
@@ -51,6 +52,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--points", default="0.5:12,0.5:37,0:37", help="slow_fraction:temperature_C, comma-separated")
     ap.add_argument("--source", action="store_true", help="also the source mesh (long)")
+    ap.add_argument("--fine-points", default="0.5:37",
+                    help="the points of the medium and source mesh variants (each ramp there takes minutes)")
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "out"))
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args(argv)
@@ -60,9 +63,10 @@ def main(argv=None) -> int:
     setup_logging(0, False)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    pts = [tuple(float(x) for x in p.split(":")) for p in a.points.split(",")]
+    parse = lambda text: [tuple(float(x) for x in p.split(":")) for p in text.split(",") if p.strip()]
     rows, walls = [], {}
     for name, (mesh, design, grips) in variants(a.source).items():
+        pts = parse(a.fine_points if mesh in ("medium", "source") else a.points)
         cfgs = {f"s{s:g}-T{T:g}": load_config("quick", overrides={
             "bundle": {"slow_area_fraction": s, "mesh": mesh}, "physiology": {"temperature_C": T},
             "window_study": {"enabled": False}}) for s, T in pts}

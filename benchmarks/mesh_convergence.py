@@ -28,7 +28,7 @@ for the 19-fibre bundle, ``bundle_specimen(preset=...)``) it records
 - per load p the load-clamp velocity V = ``window_velocity(df, t_a, t_b)`` of
   ``specimen.load_clamp(p, duration_s=DURATION)`` (L0/s): the least-squares slope of the
   length over the window t in [t_a, t_b] after the release (default 20-50 ms);
-- for reference, the same-window velocity of the 1D multi-Hill law with the SPEC matrix in
+- for reference, the same-window velocity of the 1D multi-Hill law with the shipped matrix in
   parallel and this level's FE area fractions (the exact counterpart of a homogeneous
   specimen; V / V_1d - 1 is the clamped-grip 3D effect at this mesh, free of the area change).
 

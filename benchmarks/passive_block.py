@@ -2,7 +2,7 @@
 
 Face z = 0 clamped (u = 0); face z = L pulled: ``--grip free`` prescribes only
 u_z there, ``--grip rigid`` also fixes u_x = u_y = 0 (a rigid end section).
-Materials: ``spec`` (SPEC matrix + fast-fibre PE term, zero activation),
+Materials: ``spec`` (shipped matrix + fast-fibre PE term, zero activation),
 ``mooney-rivlin`` (c1 = 1.25 kPa, c2 = 0, k = 1000 kPa), ``neo-hookean``
 (mu = 2.5 kPa, lambda = 1000 - 2 mu / 3 kPa, i.e. bulk modulus 1000 kPa).
 

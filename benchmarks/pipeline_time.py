@@ -8,7 +8,7 @@ process's wall time and the stage times the run's ``manifest.json`` records (FE 
 homogenisation, surrogate and cross-validation); medians over ``--repeats``, printed and
 written to ``--out`` (JSON).
 
-Targets (issue on performance, SPEC section 8): the paper preset within 5 min warm and 6 min
+Targets (issue on performance, docs/theory.md section 8): the paper preset within 5 min warm and 6 min
 cold on 2 cores.
 
 Example::

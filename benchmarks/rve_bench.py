@@ -2,7 +2,7 @@
 one load clamp (issue 29 item 5).
 
 The bundle is that of ``data/studies/rve.toml``'s last point: 100 fibres picked around the centre
-of the seeded 169-fibre synthetic section (SPEC slow area fraction, 1 um pixels), meshed with a
+of the seeded 169-fibre synthetic section (the source bundle's slow area fraction, 1 um pixels), meshed with a
 :data:`fullfem.mesh.bundle.BUNDLE_PRESETS` preset (default ``coarse``: 10 um pixels, 8 layers;
 ``--n-axial 2`` gives the study's quick-preset mesh). The section is built once here and written
 to a temporary folder; each repeat runs in its own subprocess so that its peak resident memory

@@ -1,10 +1,10 @@
-"""Temporal convergence of the paper preset's headline quantities (SPEC section 8).
+"""Temporal convergence of the paper preset's headline quantities (docs/theory.md section 8).
 
-SPEC 8: a preset's time step is the coarsest that moves no headline quantity (P0, Vmax, k_c,
+docs/theory.md section 8: a preset's time step is the coarsest that moves no headline quantity (P0, Vmax, k_c,
 Vopt, Pmax of the fast fibre, the slow fibre and the bundle, FE fits over the headline window)
 by more than 0.2 % against half that step. This script runs the preset (default ``paper``)
 with its load clamps' largest time step (``clamp_dt_max_s`` of ``[fibre]`` and ``[bundle]``)
-set to each of ``--dts``, the clamps of ``--duration`` (SPEC 8: 0.05 s, the end of the
+set to each of ``--dts``, the clamps of ``--duration`` (docs/theory.md section 8: 0.05 s, the end of the
 headline window), and compares each step with the next finer one.
 
 Each step is a full pipeline run in ``OUT/dt_<ms>ms`` (resumable: a rerun computes only what
@@ -32,7 +32,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 LEVELS = ("fibre_fast", "fibre_slow", "bundle")
 QUANTITIES = ("P0_kPa", "Vmax_L0_per_s", "kc", "Vopt_L0_per_s", "Pmax_norm")
-TOLERANCE = 2e-3            # SPEC 8: 0.2 % against half the step
+TOLERANCE = 2e-3            # docs/theory.md section 8: 0.2 % against half the step
 
 
 def config_text(preset: str, dt_s: float, duration_s: float) -> str:

@@ -1,7 +1,7 @@
 """A hanging mass lifted and lowered by the bundle surrogate, side by side with OpenSim and MuJoCo.
 
 A muscle made of the bundle (fibre length L0 = 10 cm, cross-section 1 cm^2) holds a 0.5 kg
-mass against gravity on a vertical slider. Activation follows the SPEC's f_a(t): 0.05 until
+mass against gravity on a vertical slider. Activation follows the law's f_a(t) (docs/theory.md section 1): 0.05 until
 t0 = 0.05 s, rising towards 1 (S = 50/s), decaying from t1 = 0.30 s. The mass starts at rest in
 the static equilibrium of activation 0.05 (the passive PE carries most of it), is lifted while
 activation is high and sinks back after t1. Four integrations of the same motion:

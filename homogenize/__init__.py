@@ -1,4 +1,4 @@
-"""homogenize: Hill parameters from protocol runs (SPEC section 5, homogenisation).
+"""homogenize: Hill parameters from protocol runs (docs/theory.md section 5, homogenisation).
 
 - :mod:`homogenize.extract` -- P0, load-clamp velocity, isovelocity tension,
   slack-test recovery times and the slack line, from protocol time series.

@@ -3,8 +3,8 @@
 The surrogate a musculoskeletal user imports is the lumped multi-Hill model with the
 matrix's uniaxial stress in parallel (:meth:`surrogate.bundle.HillBundle.with_matrix`, the
 exact 1D counterpart of a homogeneously deforming 3D body). The source configuration's
-clamped ends make the 3D specimen slower than that model (a genuine 3D effect, SPEC
-section 7), so the exported model is calibrated to the FE: per unit, scale factors on the
+clamped ends make the 3D specimen slower than that model (a genuine 3D effect,
+docs/theory.md section 7), so the exported model is calibrated to the FE: per unit, scale factors on the
 maximum CE shortening rate (``vmax``, so on V_max = |rmax|/(1+k)) and, in the larger
 candidate set, on the Hill curvature (``kc``), fitted by lmfit (Levenberg-Marquardt, with
 standard errors from the covariance) to the FE length traces of all load clamps at once.

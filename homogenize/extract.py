@@ -1,4 +1,4 @@
-"""Scalar observables from protocol time series (SPEC section 5).
+"""Scalar observables from protocol time series (docs/theory.md section 5).
 
 Every function takes a protocol trace as a :class:`pandas.DataFrame` with at least
 the columns ``time_s``, ``length_L0`` (fibre length / L0) and ``stress_kPa``
@@ -330,7 +330,7 @@ class LoadClampWindow:
     duration_s : window length limit.
     shortening_budget_L0 : window ends once the fibre has shortened this much
         (in L0) since the window start; 0.03 L0 is ~3.9 % CE shortening with
-        k = 0.3, over which f_l falls by ~1.5 % (SPEC section 7). None: no budget.
+        k = 0.3, over which f_l falls by ~1.5 % (docs/theory.md section 5). None: no budget.
     settle_rtol : velocity counts as settled when its local value changes by at
         most ``settle_rtol * V`` (plus noise) over ``settle_halfwidth_s``.
     settle_halfwidth_s : half-width h of the local fits (None: automatic).
@@ -750,7 +750,7 @@ def slack_recovery_time(df: pd.DataFrame, P0: float, threshold: float = 0.01,
     ----------
     df : trace with ``time_s``, ``length_L0``, ``stress_kPa``.
     P0 : isometric stress in kPa (e.g. ``isometric_P0(df).P0_kPa``).
-    threshold : fraction of P0 (SPEC: 1 %).
+    threshold : fraction of P0 (docs/theory.md section 5: 1 %).
     reference : "step_end" (default) or "release" (t = 0).
     step_tol : tolerance defining the end of the rapid shortening.
 

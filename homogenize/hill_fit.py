@@ -1,4 +1,4 @@
-"""Fit of Hill's force-velocity hyperbola and the power-velocity maximum (SPEC 5).
+"""Fit of Hill's force-velocity hyperbola and the power-velocity maximum (docs/theory.md section 5).
 
 Model, with V >= 0 the shortening velocity in L0/s and P the nominal stress in kPa::
 

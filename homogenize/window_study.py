@@ -1,8 +1,8 @@
-"""How the fitted bundle Hill parameters depend on the velocity window (SPEC section 6).
+"""How the fitted bundle Hill parameters depend on the velocity window (docs/guide/studies.md).
 
 A mixed bundle is not in steady state right after a load-clamp release: the fast and
 slow fibres first share the load in the proportions their series elements (SE) leave
-them, then the load moves to the fast fibres while the slow fibres' SE unload (SPEC 7).
+them, then the load moves to the fast fibres while the slow fibres' SE unload (docs/theory.md section 5).
 The length rate changes meanwhile, so a velocity measured in an early window is not the
 one of a late window, and the fitted V_max and k_c depend on the window.
 

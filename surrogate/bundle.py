@@ -2,7 +2,7 @@
 
 Each unit is a fibre or a fibre pool with its own :class:`FibreParams` and area
 fraction phi_i (sum 1). All units share one length and one velocity; the bundle's
-nominal stress is sum_i phi_i P_i. Protocols of SPEC section 5 run in the time
+nominal stress is sum_i phi_i P_i. Protocols of docs/theory.md section 5 run in the time
 domain and return pandas DataFrames with units in the column names.
 
 A section with an extracellular matrix (ECM, ``ecm_area_fraction`` phi_e of the total
@@ -352,7 +352,8 @@ class HillBundle:
         return self._frame(t, lf, s, us, lm, act)
 
     def _activation(self, t, onset_s, activation) -> np.ndarray:
-        """(nt, n): each unit's f_a rising from 0 at its onset (SPEC f_a, the mean S of the units)."""
+        """(nt, n): each unit's f_a rising from 0 at its onset (the law's f_a, docs/theory.md
+        section 1; the mean S of the units)."""
         S = np.array([u.S_per_s for u in self.units]).mean()
         levels = self.activation_levels(activation)
         on = self._per_unit("onset_s", onset_s)
@@ -369,7 +370,7 @@ class HillBundle:
 
         ``activation`` and ``onset_s`` may differ per unit (a sequence or a mapping unit ->
         value; see :meth:`activation_levels`): e.g. ``activation={"fast": 0.5, "slow": 1.0},
-        onset_s={"slow": 0.2}``. With SPEC parameters the force rises with a time constant of
+        onset_s={"slow": 0.2}``. With the shipped parameters the force rises with a time constant of
         about one second (fast) to several seconds (slow): the CE must shorten against the SE
         at its slow near-isometric rates. P0 is the steady value (:meth:`isometric_stress`).
         """

@@ -1,4 +1,4 @@
-"""The Hill three-element fibre law (SPEC section 1): scalar numba kernels.
+"""The Hill three-element fibre law (docs/theory.md section 1): scalar numba kernels.
 
 This is the one implementation of the law in the project; the FE material in
 ``fullfem`` calls these kernels. Every kernel takes the packed parameter vector
@@ -49,7 +49,7 @@ MAX_ITER = 200
 
 @njit(cache=True)
 def activation(t, t0, t1, S, a0=0.0, a1=1.0):
-    """f_a(t) of SPEC section 1: rise from a0 after t0, decay after t1 (t, t0, t1 in s)."""
+    """f_a(t) of docs/theory.md section 1: rise from a0 after t0, decay after t1 (t, t0, t1 in s)."""
     if t <= t0:
         return a0
     if t <= t1:
@@ -63,7 +63,7 @@ def f_l(lm, p):
     """Force-length factor and its derivative d f_l / d lm.
 
     Written as y exp((1 - y^2)/2) with y = (lm - lmin)/(lopt - lmin), which is the
-    SPEC formula rearranged; 0 for lm <= lmin, maximum 1 at lm = lopt.
+    docs/theory.md section 1's formula rearranged; 0 for lm <= lmin, maximum 1 at lm = lopt.
     """
     w = p[LOPT] - p[LMIN]
     y = (lm - p[LMIN]) / w

@@ -15,7 +15,7 @@ quantities are kept apart everywhere, by name:
 **How it is measured** (FE and 1D alike): an isovelocity ramp at V from the isometric steady
 state at a length above L0 (:class:`Ramp`), the tension read as the specimen passes L0
 (:func:`read_at_L0`). Why a ramp and not a load clamp: in a ramp each fibre type settles on its
-own, while in a load clamp of a mixed bundle the types must first share the load out (SPEC 7:
+own, while in a load clamp of a mixed bundle the types must first share the load out (docs/theory.md section 5:
 0.1-0.3 s at 12 C, during which the CEs run down their force-length curve). Why at L0: there the
 matrix carries no stress (a homogeneous specimen is at F = I), so the reading has no matrix
 share. Reading instead where the CEs sit at their isometric stretch puts the bundle 5-7 % short

@@ -17,9 +17,10 @@ their ``_se``), as ``python -m workflows.studies maps`` writes it from FE runs:
 temperature (Q10 scaling is exponential in T). Points outside the grid are refused.
 
 ``BundleMap()`` loads the shipped map, ``data/studies/bundle_maps.csv`` (:data:`SHIPPED_MAP`):
-the quick preset's bundle (532 hexahedra, clamped grips, not mesh-converged) on the grid of
-``data/studies/maps.toml``; docs/guide/studies.md "Maps for whole-muscle use" gives its errors
-at held-out points.
+the quick preset's bundle (532 hexahedra, not mesh-converged; the intrinsic ramps with
+lateral-free grips, the protocol clamps with clamped ones) on the grid of
+``data/studies/maps.toml``; docs/guide/studies.md "Maps for whole-muscle use" gives its errors at
+held-out points.
 
 Examples
 --------

@@ -1,7 +1,7 @@
-"""Uniaxial response of the SPEC matrix, for 1D models of the 3D continuum.
+"""Uniaxial response of the shipped matrix, for 1D models of the 3D continuum.
 
 The 3D continuum carries the isotropic matrix in parallel with the fibres at every
-point (SPEC section 3). In homogeneous uniaxial stretch lambda of the incompressible
+point (docs/theory.md section 3). In homogeneous uniaxial stretch lambda of the incompressible
 matrix (lateral stretch lambda^-1/2, I1 = lambda^2 + 2/lambda) its nominal stress is
 
     P_mat = dW/dlambda = 2 alpha_m1 alpha_m2 exp[alpha_m2 (I1 - 3)] (lambda - lambda^-2)
@@ -22,7 +22,7 @@ from numba import njit
 
 @njit(cache=True)
 def _uniaxial(lf, a1, a2):
-    """Nominal stress (kPa) and its derivative of one SPEC matrix (alpha_m1 = a1 kPa, alpha_m2 = a2)."""
+    """Nominal stress (kPa) and its derivative of one shipped matrix (alpha_m1 = a1 kPa, alpha_m2 = a2)."""
     i1 = lf * lf + 2.0 / lf
     e = 2.0 * a1 * a2 * math.exp(a2 * (i1 - 3.0))
     g = lf - 1.0 / (lf * lf)

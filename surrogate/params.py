@@ -1,7 +1,7 @@
 """Validated, immutable parameter objects for the Hill fibre law and the matrix.
 
 Parameters live in a human-readable TOML file with the unit in every key name
-(``data/fibre_params.toml`` is the shipped default, SPEC section 2). Every value
+(``data/fibre_params.toml`` is the shipped default, docs/theory.md section 2). Every value
 is checked up front; a violated rule raises :class:`ParameterError` naming the
 parameter, its value and the rule, in the style of OpenSim's property checks.
 
@@ -71,7 +71,7 @@ def _validated_fields(obj) -> None:
 
 @dataclass(frozen=True)
 class FibreParams:
-    """Hill three-element parameters of one fibre type (SPEC sections 1-2).
+    """Hill three-element parameters of one fibre type (docs/theory.md sections 1-2).
 
     Attributes
     ----------
@@ -142,7 +142,7 @@ class FibreParams:
 
 @dataclass(frozen=True)
 class MatrixParams:
-    """Isotropic matrix of SPEC section 3, w = a1 exp[a2 (I1~-3)] + k_mv/2 (J^2-1-2 ln J)."""
+    """Isotropic matrix of docs/theory.md section 3, w = a1 exp[a2 (I1~-3)] + k_mv/2 (J^2-1-2 ln J)."""
 
     name: str = "matrix"
     alpha_m1_kPa: float = 0.821

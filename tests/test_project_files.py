@@ -50,3 +50,15 @@ def test_nothing_points_outside_the_repository():
     for name in ("arm26.osim", "gait10dof18musc.osim"):
         assert "<credits>" in (models / name).read_text()
     assert "CC BY 3.0" in (models / "README.md").read_text()
+
+
+def test_no_citation_of_a_document_outside_the_repository():
+    """The decisions are the project's own pages (docs/theory.md): no code, doc or data file cites
+    "SPEC n" or "SPEC section n", a document a user's clone does not have."""
+    pat = re.compile(r"(?<![A-Za-z_])SPEC(?:(?: sections?)? ?\d|'s|:)")
+    hits = [f"{p.relative_to(ROOT)}:{i + 1}" for p in ROOT.rglob("*") if p.is_file()
+            and not {".venv", ".git", "site", "results", "build"} & set(p.parts) and not p.name.endswith(".egg-info")
+            and p.suffix in (".py", ".md", ".toml", ".cff", ".yml") and p.name != "test_project_files.py"
+            and "benchmarks/out" not in str(p)
+            for i, line in enumerate(p.read_text(errors="ignore").splitlines()) if pat.search(line)]
+    assert not hits, hits

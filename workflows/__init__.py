@@ -1,4 +1,4 @@
-"""workflows: the commands users run (SPEC sections 4-5 end to end).
+"""workflows: the commands users run (docs/theory.md sections 4-5 end to end).
 
 - :mod:`workflows.pipeline` -- everything (``python -m workflows.pipeline``)
 - :mod:`workflows.fibre`, :mod:`workflows.bundle`, :mod:`workflows.crossval` -- the stages

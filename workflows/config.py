@@ -39,7 +39,7 @@ Config file (all keys optional; relative paths are relative to the file)::
     section_stain_image = "mhc1.tif" # co-registered stain typing the fibres when no section_table
     section_stain_threshold = 900.0  # mean intensity >= it: the stained type (default: Otsu's)
     section_stain_types = ["slow", "fast"]  # (stained type, other type), e.g. MHC I: slow
-    ecm_shear_factor = 1.0           # ECM matrix's shear / the SPEC matrix's (1: the SPEC matrix)
+    ecm_shear_factor = 1.0           # ECM matrix's shear / the shipped matrix's (1: the shipped matrix)
 
     slow_area_fraction = 0.25        # a seeded synthetic section of this composition instead of
                                      # the shipped one (fullfem.mesh.section.synthetic_section)
@@ -55,7 +55,7 @@ Config file (all keys optional; relative paths are relative to the file)::
     synthetic_fibres = 169           # the seeded synthetic section has this many fibres (a centred
                                      # hexagonal number; default 19, the shipped section's count)
 
-    [physiology]                     # SPEC section 6 (applied to FE and surrogate alike)
+    [physiology]                     # docs/guide/studies.md (applied to FE and surrogate alike)
     temperature_C = 12.0             # Q10 scaling of rmax and P0 (data/temperature.toml; --temperature)
     P0_scale = {fast = 0.7}          # weakness: P0 of a fibre type times the factor
     area_scale = {fast = 0.7}        # atrophy: that type's area in the synthetic section
@@ -63,7 +63,7 @@ Config file (all keys optional; relative paths are relative to the file)::
                                      # maximal) in every FE protocol and the surrogate
 
     [fe]
-    fibre_stretch = "full"           # fibre stretch of the 3D law: "full" |F n0| (SPEC section 3)
+    fibre_stretch = "full"           # fibre stretch of the 3D law: "full" |F n0| (docs/theory.md section 3)
                                      # or "isochoric" sqrt(n0.C~n0) (for comparison)
     grips = "clamped"                # end sections: "clamped" (the source: rigid, laterally
                                      # fixed) or "free" (lateral motion free: homogeneous body)
@@ -71,7 +71,7 @@ Config file (all keys optional; relative paths are relative to the file)::
     [window_study]                   # bundle_window_study.csv: Hill fits per velocity window
     enabled = true                   # quick: true; paper: false (preset paper_window: true)
     duration_s = 0.3                 # its own bundle load clamps, long enough for the slow
-    dt_max_s = 0.002                 # fibres to unload (SPEC 7)
+    dt_max_s = 0.002                 # fibres to unload (docs/theory.md section 5)
     loads = [0.1, 0.25, 0.4]         # default: the bundle loads
     windows = [[0.02, 0.05], [0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]   # s after the release
 
@@ -183,19 +183,19 @@ for _level in ("fibre", "bundle"):      # paper_window keeps the long clamps and
     PRESETS["paper_window"][_level].update(clamp_duration_s=0.1, clamp_dt_max_s=1e-3)
 
 #: How each preset's resolution was chosen (written to the manifest as ``resolution.rule``).
-#: SPEC section 8: a preset's clamps end with the headline window (0.05 s) and its time step is
+#: docs/theory.md section 8: a preset's clamps end with the headline window (0.05 s) and its time step is
 #: the coarsest that moves no headline quantity (P0, Vmax, k_c, Vopt, Pmax of fast, slow and
 #: bundle) by more than 0.2 % against half the step, measured by
 #: ``benchmarks/time_step_convergence.py``: for the paper preset 4 ms against 2 ms moved them by
 #: up to 0.34 % (bundle Pmax), 2 ms against 1 ms by up to 0.10 % (bundle Pmax), so 2 ms.
 RESOLUTION_RULES = {
     "quick": "coarse meshes, 2 ms steps, 0.05 s clamps: a smoke-test resolution, not converged",
-    "paper": ("SPEC 8: clamps end with the headline window (0.05 s); 2 ms steps, the coarsest that "
+    "paper": ("docs/theory.md section 8: clamps end with the headline window (0.05 s); 2 ms steps, the coarsest that "
               "moves no headline quantity by more than 0.2 % against half the step (4 ms: 0.34 %, "
               "2 ms: 0.10 %, benchmarks/time_step_convergence.py); source meshes (within 0.2 % "
               "fibre, 0.05 % bundle of the next finer)"),
     "paper_window": ("the paper preset's meshes with 0.1 s clamps and 1 ms steps, calibrated on "
-                     "them, plus the window study's 0.3 s clamps (SPEC 8: the long windows)"),
+                     "them, plus the window study's 0.3 s clamps (docs/theory.md section 8: the long windows)"),
 }
 
 _SECTIONS = {"fibre", "bundle", "fe", "window_study", "intrinsic", "analysis", "output", "physiology", "region"}

@@ -11,7 +11,7 @@ grips (``fe.grips = "free"``) and the full fibre stretch (the default); the sour
 configuration's clamped ends differ from it by a genuine 3D effect), ``single_hill_eq`` (one Hill unit with the level's fitted P0, Vmax, k_c
 and area-weighted other parameters, time domain).
 
-Velocity window (SPEC 7: "constant velocity" is an approximation): every load
+Velocity window (docs/theory.md section 5: "constant velocity" is an approximation): every load
 clamp, FE or surrogate, goes through :func:`homogenize.extract.load_clamp_velocity` with
 the run's ``analysis.clamp_window``: in both presets the fixed window 20-50 ms after the
 release, for every level and load (why: the window study, docs/guide/pipeline.md "Velocity window"; a

@@ -1,9 +1,9 @@
-"""Physiology studies beyond the source (SPEC section 6): sweeps of the bundle, FE against surrogate.
+"""Physiology studies beyond the source (docs/guide/studies.md): sweeps of the bundle, FE against surrogate.
 
 ``python -m workflows.studies STUDY [--out DIR] [--workers N]`` runs one study, a list of
 configurations of the bundle that differ from the quick preset's in one or two respects:
 
-- ``composition``: slow area fraction 0, 0.25, 0.519 (SPEC), 0.75, 1, intermingled and clustered
+- ``composition``: slow area fraction 0, 0.25, 0.519 (the source bundle's), 0.75, 1, intermingled and clustered
   (``bundle.slow_area_fraction``, ``bundle.arrangement``);
 - ``activation``: fast / slow activation 1/1, 0.5/1, 1/0.5, 0.5/0.5, 0/1, 1/0
   (``physiology.activation``);
@@ -17,7 +17,7 @@ configurations of the bundle that differ from the quick preset's in one or two r
   file's held-out points against direct FE runs (``crossval.csv``, ``model_b = map``; the fits
   of every grid and held-out point, FE and 1D model, with standard errors in ``study_maps.csv``);
 - ``rve``: how many fibres make a representative bundle: compact bundles of 7, 19, 37, 61 and 100
-  fibres (``region.n_fibres``) cut from one seeded 169-fibre synthetic section of SPEC's slow area
+  fibres (``region.n_fibres``) cut from one seeded 169-fibre synthetic section of the source bundle's slow area
   fraction (``region.synthetic_fibres``), FE against the 1D model at each bundle's own area
   fractions -> ``rve_study.csv``, ``rve_within_1pct.csv`` (per quantity the fibre count from which
   every bundle is within 1 % of the largest), ``crossval.csv``, ``figures/rve_study.png``.

@@ -57,7 +57,7 @@ N_GP_OUT = 3
 # cache) and no run time (source bundle and fibre tangents level in alternating runs). The point
 # and tangent functions keep their constant loops: there the unrolled nests ran about 3 % faster.
 # The matrix-law and CE point functions are called lane by lane; a lane group of the shipped model
-# only (SPEC matrix, mean dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
+# only (shipped matrix, mean dilatation, full fibre stretch) runs them without the per-lane law dispatch and its scratch
 # vectors (:func:`_spec_full_point_lanes`, the same operations): source bundle, two threads, a
 # residual 18.9-19.3 against 26.5-27.8 ms, a tangent 64-67 against 74-76 ms (kernel alone). Such a
 # group also leaves out of dI/dF, P, E and A the terms that are exact zeros there (g[1], row and
@@ -153,7 +153,7 @@ def lane_scratch(W=LANES, want_K=True):
 @njit(cache=True)
 def _spec_full_point_lanes(q, es, nl, W, detF, I1, I4, dU, a1, a2, fib_of, fib_par, act, lm_old, dt, lm_new,
                            st, g, H, pf, lf):
-    """The point functions of Gauss point ``q`` for lanes that all have the SPEC matrix (section 3),
+    """The point functions of Gauss point ``q`` for lanes that all have the shipped matrix (section 3),
     mean dilatation and the full fibre stretch (the shipped model): of g (4, W) and H (4, 4, W) over
     (I1, I2, J, I4) the entries that are not zero for that law (g[0], g[2], g[3], H[0, 0], H[0, 2],
     H[2, 0], H[2, 2], H[3, 3]; :func:`element_lanes` reads no other on this path), fibre stress pf
@@ -282,16 +282,16 @@ def _gauss_point_function(shipped_only: bool):
         scalars): F's inverse and invariants, the point functions (the shipped model's lane by lane
         without dispatch, any other per lane), the CE update, gp_out,
         dI/dF (into D), the first Piola stress (into P) and its share of the element forces fe and of
-        G = dv_e/du_e. ``shipped``: every lane has the SPEC matrix, mean dilatation and the full
+        G = dv_e/du_e. ``shipped``: every lane has the shipped matrix, mean dilatation and the full
         fibre stretch."""
         detF, dU, I1, I2, I4, pf, lf = s[2], s[4], s[6], s[7], s[8], s[9], s[10]
-        a1, a2 = s[12], s[13]              # SPEC matrix parameters of the lanes (the shipped-model path)
+        a1, a2 = s[12], s[13]              # shipped matrix parameters of the lanes (the shipped-model path)
         Fq = Fw[q]
         _inv3_lanes(Fq, Fi, detF)
         for w in range(W):
             I1[w] = 0.0
             I4[w] = 0.0
-        if SHIPPED_ONLY or shipped:    # no I2 (the SPEC law is a function of I1 and J): no C
+        if SHIPPED_ONLY or shipped:    # no I2 (the shipped matrix law is a function of I1 and J): no C
             for i in range(3):
                 for J in range(3):
                     for w in range(W):
@@ -536,7 +536,7 @@ def element_lanes(X, conn, u, dn_ref, chunk_ptr, chunks, c0, c1, lanes, mat_of, 
             (dN, Fw, wq, jac, ijac, Fi, g, H, D, E, C, A, T, fe, G, Ke, xe, ue, n0w, fn, s, st,
              g1, H1, sg, sh) = work
             V, v, theta, dU, d2U, ij = s[0], s[1], s[3], s[4], s[5], s[11]   # the rest: the Gauss-point functions'
-            a1, a2 = s[12], s[13]             # SPEC matrix parameters of the lanes (the shipped-model path)
+            a1, a2 = s[12], s[13]             # shipped matrix parameters of the lanes (the shipped-model path)
             shipped = vol_mode == 0 and fib_mode == 2
             for w in range(W):                # gather; padding lanes repeat the last element, never written
                 e = es[min(w, nl - 1)]
@@ -646,7 +646,7 @@ def element_one(xe, ue, dn_ref, law, mp, fp, has_fib, n0, act, lm_old, dt, want_
     dn_ref : (8 gp, 8 nodes, 3) shape gradients at the Gauss points
     law, mp : matrix law id and its parameter vector
     fp, has_fib : packed fibre parameters (9) and the fibre mode: 0 no fibre, 1 isochoric
-        stretch sqrt(n0.C~n0), 2 full stretch sqrt(n0.C n0) (SPEC section 3)
+        stretch sqrt(n0.C~n0), 2 full stretch sqrt(n0.C n0) (docs/theory.md section 3)
     n0 : (3) unit fibre direction in the reference configuration
     act, lm_old, dt : activation, committed CE stretch per Gauss point (8), step (s)
     fe, Ke : out (C-contiguous float64, written in place)
@@ -687,7 +687,7 @@ def element_loop(X, conn, u, dn_ref, e0, e1, mat_of, mat_law, mat_par, fib_of, f
 
     X (n,3) um, conn (m,8), u (n,3) um; mat_of (m,) index into mat_law/mat_par;
     fib_of (m,) index into fib_par (-1: no fibre); n0 (m,3); act (m,); lm_old (m,8);
-    fib_mode 1: isochoric fibre stretch, 2: full stretch (SPEC section 3);
+    fib_mode 1: isochoric fibre stretch, 2: full stretch (docs/theory.md section 3);
     vol_mode 0: Q1/P0 mean dilatation, 1: full integration. The outputs (fe, Ke, lm_new,
     gp_out, status, theta) are written in place: C-contiguous, float64 (status int64).
     """

@@ -17,7 +17,7 @@ with respect to (I1, I2, J, I4); :func:`vol_energy_derivs` returns U'(theta), U'
 
 Laws (``LAW_*`` ids, parameter vector of length 3)
 ------------------------------------------------------
-SPEC (0), params (alpha_m1_kPa, alpha_m2, k_mv_kPa), SPEC section 3:
+spec (0, the shipped matrix law), params (alpha_m1_kPa, alpha_m2, k_mv_kPa), docs/theory.md section 3:
     W_g = alpha_m1 exp[alpha_m2 (I1~ - 3)],  U = k_mv/2 (theta^2 - 1 - 2 ln theta)
 MOONEY_RIVLIN (1), params (c1_kPa, c2_kPa, k_kPa), FEBio's uncoupled form:
     W_g = c1 (I1~ - 3) + c2 (I2~ - 3),        U = k/2 (ln theta)^2
@@ -27,7 +27,7 @@ with I1~ = J^(-2/3) I1, I2~ = J^(-4/3) I2.
 
 Fibre term
 ----------
-lambda_f = sqrt(I4) = |F n0| (the full stretch, SPEC section 3, ``fibre_stretch="full"``,
+lambda_f = sqrt(I4) = |F n0| (the full stretch, docs/theory.md section 3, ``fibre_stretch="full"``,
 the default; like FEBio's coupled fibre materials) or, as an option for comparison with
 uncoupled formulations, the isochoric lambda_f = sqrt(n0 . C~ n0) = J^(-1/3) sqrt(I4)
 (``fibre_stretch="isochoric"``: the deviatoric fibre stress then dilates the matrix, J ~ 1.02
@@ -111,7 +111,7 @@ def _positive(name, **vals):
 
 
 def spec_matrix(params=None) -> Material:
-    """SPEC section 3 matrix from a :class:`surrogate.params.MatrixParams` (default: shipped file)."""
+    """docs/theory.md section 3 matrix from a :class:`surrogate.params.MatrixParams` (default: shipped file)."""
     if params is None:
         from surrogate.params import load_parameter_set
         params = load_parameter_set().matrix
@@ -154,7 +154,7 @@ def _iso_I1_parts(I1, J):
 
 @njit(cache=True)
 def spec_law_derivs(I1, J, a1, a2):
-    """The SPEC Gauss-point energy W_g = a1 exp[a2 (I1~ - 3)] (kPa; a1 = alpha_m1 kPa, a2 = alpha_m2)
+    """The shipped matrix law's Gauss-point energy W_g = a1 exp[a2 (I1~ - 3)] (kPa; a1 = alpha_m1 kPa, a2 = alpha_m2)
     and its nonzero derivatives over (I1, I2, J, I4): ``(W_g, g0, g2, H00, H02, H20, H22)`` (H02
     and H20 are the same product in another order, as the tangent has always formed them). The one
     place the law is written: :func:`gauss_energy_derivs` and the shipped-model lanes of
@@ -227,7 +227,7 @@ def fibre_stretch_full(I4, sg, sh):
 
 
 FIBRE_STRETCH = {"isochoric": 1, "full": 2}
-DEFAULT_FIBRE_STRETCH = "full"     # SPEC section 3 (decided after measurement)
+DEFAULT_FIBRE_STRETCH = "full"     # docs/theory.md section 3 (decided after measurement)
 
 
 @njit(cache=True)
@@ -236,7 +236,7 @@ def gauss_energy_derivs(law, mp, I1, I2, J, g, H, sg, sh):
 
     ``sg`` (4) and ``sh`` (4,4) are scratch arrays. Returns W_g (kPa).
     """
-    if law == 0:                                   # SPEC
+    if law == 0:                                   # the shipped matrix law ("spec")
         # W_g = f(I1~): _iso_I1 and _add_composed written out for the entries they make nonzero
         # (the same operations; the others only added exact zeros): the law through them was
         # about a quarter of a source-bundle residual (17 of 59 ms, one thread)

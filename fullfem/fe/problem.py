@@ -95,7 +95,7 @@ class Problem:
     ----------
     mesh : :class:`fullfem.mesh.hexmesh.Mesh`
     dofmap : :class:`fullfem.fe.dofs.DofMap` with its constraints (finalized here)
-    matrix : a :class:`Material` or a list of them (default: SPEC matrix)
+    matrix : a :class:`Material` or a list of them (default: shipped matrix)
     material_of : (m,) index into ``matrix`` (default 0)
     fibre_params : None (no fibres), or a list of :class:`surrogate.params.FibreParams`
         or an (n_types, 9) packed array (:func:`surrogate.params.pack`)
@@ -106,7 +106,7 @@ class Problem:
     lm0 : initial CE stretch, scalar or (m, 8) (default 1.0: SE slack at lambda_f = 1)
     linear_solver : 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' | 'auto' (see :mod:`fullfem.solve.linear`) or a
         :class:`fullfem.solve.linear.LinearSolver`
-    fibre_stretch : 'full' (SPEC section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
+    fibre_stretch : 'full' (docs/theory.md section 3, |F n0| = sqrt(n0.C n0), default, like FEBio's
         coupled fibres) or 'isochoric' (sqrt(n0.C~n0), see :mod:`fullfem.fe.material`)
     volumetric : 'mean_dilatation' (Q1/P0, Simo-Taylor-Pister; default, like FEBio's three-field
         hex8 and Abaqus C3D8H) or 'full_integration' (U(J) at the 8 Gauss points: the plain

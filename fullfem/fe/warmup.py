@@ -100,7 +100,7 @@ def compile_kernel_parts() -> list[str]:
 
 
 def _tiny_step() -> None:
-    """A 1 x 1 x 2 block of the shipped model (SPEC matrix, fast fibres, full stretch, mean
+    """A 1 x 1 x 2 block of the shipped model (shipped matrix, fast fibres, full stretch, mean
     dilatation, a rigid grip): one active load step, so residual and tangent are compiled in the
     types every problem passes (:data:`fullfem.fe.element.LANES_SIGNATURE`)."""
     from fullfem.fe.dofs import DofMap

@@ -1,4 +1,4 @@
-"""Pixel-based hexahedral meshes of a fibre bundle (SPEC section 4).
+"""Pixel-based hexahedral meshes of a fibre bundle (docs/theory.md section 4).
 
 The label image of a :class:`fullfem.mesh.section.Section` is coarsened to a mesh
 pixel size by majority vote (each mesh pixel takes the label covering most of
@@ -239,7 +239,7 @@ def bundle_mesh(section: Section, mesh_pixel_um: float = 10.0, n_axial: int = 8,
     section : validated cross-section
     mesh_pixel_um : in-plane element edge, um (>= the section's pixel size)
     n_axial : element layers along z
-    length_um : bundle length, um (SPEC: 500)
+    length_um : bundle length, um (the source's: 500; docs/theory.md section 4)
     smooth_iterations : in-plane smoothing passes of the staircase interfaces and
         boundary (0: plain pixels; see :func:`smooth_section`)
     axial_grading : thickest / thinnest layer, layers graded towards both (clamped) ends

@@ -1,4 +1,4 @@
-"""All-hexahedral meshes of a straight cylindrical fibre (SPEC section 4).
+"""All-hexahedral meshes of a straight cylindrical fibre (docs/theory.md section 4).
 
 The cross-section is an O-grid ("butterfly"): a central square block of
 ``n_core x n_core`` quads surrounded by ``n_ring`` rings of ``4 n_core`` quads
@@ -135,7 +135,7 @@ def cylinder_mesh(diameter_um: float, length_um: float = 500.0, n_core: int = 4,
 
     Parameters
     ----------
-    diameter_um : cylinder diameter, um (the fibres of SPEC section 4: 50-100 um)
+    diameter_um : cylinder diameter, um (the fibres of docs/theory.md section 4: 50-100 um)
     length_um : length L0, um (default 500)
     n_core : quads along each side of the central square block
     n_ring : rings of quads between the block and the circle

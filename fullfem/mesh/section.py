@@ -593,10 +593,10 @@ def _synthetic_labels(pixel_size_um, seed, counts, areas, arrangement):
 def synthetic_section(slow_area_fraction: float | None = None, arrangement: str = "intermingled",
                       seed: int | None = None, pixel_size_um: float = 1.0, area_scale: dict | None = None,
                       params: ParameterSet | None = None, n_fibres: int = 19) -> Section:
-    """A seeded synthetic section of any composition (studies of SPEC section 6), of 19 fibres
+    """A seeded synthetic section of any composition (studies of docs/guide/studies.md), of 19 fibres
     or ``n_fibres`` (a centred hexagonal number: 7, 19, 37, 61, 91, 127, 169, ...).
 
-    ``slow_area_fraction`` (default SPEC's 51.9 %) sets the per-type areas and fibre counts
+    ``slow_area_fraction`` (default the source bundle's 51.9 %) sets the per-type areas and fibre counts
     (:func:`fullfem.mesh.synthetic_section.composition`), ``arrangement`` 'intermingled' or
     'clustered', ``area_scale`` shrinks one type (atrophy, e.g. ``{"fast": 0.7}``). Built in
     memory (no files); the shipped section is :func:`load_synthetic_section`.

@@ -1,4 +1,4 @@
-"""Seeded synthetic 19-fibre bundle cross-section (SPEC section 4).
+"""Seeded synthetic 19-fibre bundle cross-section (docs/theory.md section 4).
 
 The source's histological section is not available, so we build one with the
 same counts and areas: 19 seeds on a jittered 1 + 6 + 12 hexagonal pattern, a
@@ -72,7 +72,7 @@ def hex_seeds(spacing_um: float, n_rings: int = 2) -> np.ndarray:
 def composition(slow_area_fraction: float, area_scale: dict | None = None,
                 n_fibres: int = 19) -> tuple[dict, dict]:
     """Fibre counts and per-type total areas (um^2) of a section of ``n_fibres`` (default 19) with
-    the given slow area fraction (SPEC's mean fibre area, so SPEC's total area at 19 fibres; fibre
+    the given slow area fraction (the source bundle's mean fibre area, so its total area at 19 fibres; fibre
     counts in proportion, at least one per type present),
     with ``area_scale`` (type -> factor, e.g. ``{"fast": 0.7}`` for 30 % fast atrophy) applied
     to the per-type areas afterwards (the total then shrinks).
@@ -118,7 +118,7 @@ def make_synthetic_labels(pixel_size_um: float = DEFAULT_PIXEL_UM, seed: int = D
     area_spread : standard deviation of log(fibre area / type mean)
     boundary_wobble : relative amplitude of each harmonic (modes 2-5) of the bundle outline
     max_iter, rtol : weight iteration limit and per-fibre relative area tolerance
-    n_fibres, target_area_um2 : fibres per type and per-type total areas (default SPEC's 9 fast /
+    n_fibres, target_area_um2 : fibres per type and per-type total areas (default the source bundle's 9 fast /
         10 slow, 12,752.3 / 13,765.0 um^2; 19 fibres in all; see :func:`composition`); the fibre
         count must be a centred hexagonal number (7, 19, 37, 61, 91, 127, 169, ...: the seeds' rings)
     arrangement : 'intermingled' (random types, redrawn until every fibre has a neighbour of

@@ -1,4 +1,4 @@
-"""The 19-fibre bundle as a 3D specimen, and its lumped multi-Hill surrogate (SPEC 4-5).
+"""The 19-fibre bundle as a 3D specimen, and its lumped multi-Hill surrogate (docs/theory.md sections 4-5).
 
 :func:`bundle_specimen` turns a segmented cross-section (default: the shipped
 synthetic one) into a :class:`BundleSpecimen`, a :class:`fullfem.specimen.protocols.Specimen`
@@ -12,7 +12,7 @@ carries the cell data ``fibre_id``, ``fibre_type`` (index into
 
 Extracellular matrix (a section loaded with ``gaps = "ecm"``): the ECM elements
 (``fibre_id`` 0) are matrix only (``fibre_of`` -1: no fibre stress, no activation), of the
-SPEC matrix by default or, with ``ecm_shear_factor``, of a more compliant one (alpha_m1
+shipped matrix by default or, with ``ecm_shear_factor``, of a more compliant one (alpha_m1
 times the factor, bulk modulus kept). The bundle's ``stress_kPa`` (and so its P0) is the
 grip force over the **total** undeformed cross-section, fibres and ECM (the tissue's
 nominal stress, as a muscle's PCSA sees it): an ECM area fraction phi lowers it by about
@@ -229,7 +229,7 @@ def _softened(material: Material, factor: float, what: str = "interface_shear_fa
     if not (np.isfinite(factor) and factor > 0):
         raise ValueError(f"{what} = {factor!r} violates rule > 0")
     if material.law != LAW_SPEC:
-        raise ValueError(f"{what}: needs the SPEC matrix law, got '{material.name}'")
+        raise ValueError(f"{what}: needs the shipped matrix law, got '{material.name}'")
     p = material.params.copy()
     p[0] *= factor                                     # alpha_m1: the isochoric (shear) part
     return Material(material.law, p, f"{material.name} {what.split('_')[0]} x{factor:g}")
@@ -284,7 +284,7 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
         (coarse 2,128 hexes; medium 8,240; source 24,500; fine 66,240)
     params : :class:`surrogate.params.ParameterSet` for the default synthetic section;
         a given section already carries its parameters (pass them to ``load_section``)
-    matrix : matrix :class:`fullfem.fe.material.Material` (default SPEC law)
+    matrix : matrix :class:`fullfem.fe.material.Material` (default shipped matrix law)
     linear_solver : 'auto' | 'superlu' | 'lu_reuse' | 'amg' | 'pardiso' (:mod:`fullfem.solve.linear`;
         'lu_reuse' reuses factorisations across Newton iterations and steps) or a solver object
     fibre_stretch, grips, volumetric : see :class:`fullfem.specimen.protocols.Specimen` ('full', 'clamped'
@@ -297,8 +297,8 @@ def bundle_specimen(section: Section | None = None, preset: str = "coarse", para
         layer on both sides of every fibre-fibre interface (:func:`interface_elements`) has its
         shear coefficient alpha_m1 times this factor, bulk modulus kept; 1 (default) is the
         source's perfect bonding (one matrix everywhere), smaller values let fibres slide
-    ecm_shear_factor : the ECM elements' matrix (a section with ``gaps = "ecm"``): the SPEC
-        matrix with alpha_m1 times this factor, bulk modulus kept (1, default: the SPEC matrix)
+    ecm_shear_factor : the ECM elements' matrix (a section with ``gaps = "ecm"``): the shipped
+        matrix with alpha_m1 times this factor, bulk modulus kept (1, default: the shipped matrix)
     **mesh_kw : override the preset's :func:`fullfem.mesh.bundle.bundle_mesh` arguments
         (``mesh_pixel_um``, ``n_axial``, ``length_um``, ``smooth_iterations``)
     """

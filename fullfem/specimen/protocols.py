@@ -1,4 +1,4 @@
-"""Experimental protocols of SPEC section 5 on a 3D specimen (single fibre or bundle).
+"""Experimental protocols of docs/theory.md section 5 on a 3D specimen (single fibre or bundle).
 
 A :class:`Specimen` is a prismatic body along z between a clamped end (z = 0, all
 displacements fixed) and a rigid grip (z = L0: one axial dof, lateral motion fixed),
@@ -87,10 +87,10 @@ class Specimen:
     fibre_params : parameters of each fibre type (index = the mesh's ``fibre_type``)
     fibre_of : per-element fibre type index (default: mesh ``fibre_type`` or 0)
     group_of : per-element group (e.g. mesh ``fibre_id``) for per-group stresses
-    matrix : matrix :class:`fullfem.fe.material.Material` (default SPEC law), or a list of them
+    matrix : matrix :class:`fullfem.fe.material.Material` (default shipped matrix law), or a list of them
         with ``material_of`` (per-element index into the list, e.g. an endomysium layer)
     linear_solver : see :mod:`fullfem.solve.linear`
-    fibre_stretch : 'full' (SPEC section 3, |F n0|, default) or 'isochoric' (see :mod:`fullfem.fe.material`)
+    fibre_stretch : 'full' (docs/theory.md section 3, |F n0|, default) or 'isochoric' (see :mod:`fullfem.fe.material`)
     volumetric : 'mean_dilatation' (Q1/P0, default) or 'full_integration' (see :class:`fullfem.fe.problem.Problem`)
     grips : 'clamped' (default, as in the source: lateral motion fixed at both end
         sections) or 'free' (lateral motion free at both ends, only the rigid-body
@@ -99,7 +99,7 @@ class Specimen:
     activation : level in [0, 1] of every protocol's held activation (the isometric state,
         releases, isovelocity, slack tests): a scalar (default 1, maximal), a mapping
         fibre-type name -> level (types not named: 0, passive), a sequence per fibre type,
-        or an array per element (fibre-selective and submaximal activation, SPEC section 6)
+        or an array per element (fibre-selective and submaximal activation, docs/guide/studies.md)
     """
 
     def __init__(self, mesh: Mesh, fibre_params: Sequence[FibreParams] | FibreParams, fibre_of=None,

@@ -1,4 +1,4 @@
-"""The 3D bundle against its exact 1D counterpart (SPEC section 7).
+"""The 3D bundle against its exact 1D counterpart (docs/theory.md section 7).
 
 With lateral-free grips and the full fibre stretch (the default) the bonded 19-fibre bundle
 deforms homogeneously and equals the lumped multi-Hill model plus the matrix in parallel

@@ -74,11 +74,11 @@ def test_lanes_equal_element_one(fib_mode, vol_mode, want_K):
 
 @pytest.mark.parametrize("want_K", [True, False])
 def test_shipped_model_path_equals_the_general_path_bit_for_bit(want_K):
-    """A lane group whose elements all have the SPEC matrix, with mean dilatation and the full
+    """A lane group whose elements all have the shipped matrix, with mean dilatation and the full
     fibre stretch (the shipped model), evaluates its point functions without the per-lane law
     dispatch (``_spec_full_point_lanes``); one element of another law sends the group down the
-    general path. All SPEC, the call runs the Gauss-point functions compiled for the shipped model
-    alone (``gauss_point_lanes_shipped``); with the other law, the general ones. The SPEC
+    general path. All of the shipped matrix law, the call runs the Gauss-point functions compiled
+    for the shipped model alone (``gauss_point_lanes_shipped``); with the other law, the general ones. The shipped
     elements' results are the same bit for bit either way (inverted element, fibre and
     fibre-free elements, varied CE states included)."""
     b = mixed_block(1)
@@ -86,7 +86,7 @@ def test_shipped_model_path_equals_the_general_path_bit_for_bit(want_K):
     law = np.array([m.law for m in MATS])
     par = np.stack([m.params for m in MATS])
     out = []
-    for first_law in (0, 2):                     # all SPEC; element 0 neo-Hookean
+    for first_law in (0, 2):                     # all the shipped law; element 0 neo-Hookean
         mat_of = np.zeros(ne, np.int64)
         mat_of[0] = first_law
         fe, Ke = np.zeros((ne, 24)), np.zeros((ne, 24, 24))

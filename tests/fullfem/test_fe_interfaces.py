@@ -39,5 +39,5 @@ def test_perfect_bonding_is_the_stiff_limit_and_compliance_speeds_light_clamps()
 def test_bad_interface_factor():
     with pytest.raises(ValueError, match="interface_shear_factor = 0.0 violates rule > 0"):
         bundle_specimen(interface_shear_factor=0.0)
-    with pytest.raises(ValueError, match="needs the SPEC matrix law"):
+    with pytest.raises(ValueError, match="needs the shipped matrix law"):
         bundle_specimen(interface_shear_factor=0.5, matrix=mooney_rivlin(1.0, 0.0, 1000.0))

@@ -1,11 +1,11 @@
-"""3D single fibre against exact 1D counterparts (SPEC sections 3 and 7).
+"""3D single fibre against exact 1D counterparts (docs/theory.md section 3 and section 7).
 
 With lateral-free grips a prismatic fibre deforms homogeneously, and with the full fibre
 stretch (the default) its exact 1D counterpart is the Hill law plus the matrix's uniaxial
 stress in parallel (``multi_hill_matrix``: ``HillBundle(..., matrix=...)``). That isolates
 the FE implementation (element, fibre coupling, CE state, time integration). Tolerances of
 the fidelity issue: isometric stress 0.1 %, load-clamp velocity 0.5 % at every load from
-p = 0.05 to 0.95, isovelocity tension 0.5 %, slack intercept 0.5 % of L0 of SPEC 7's
+p = 0.05 to 0.95, isovelocity tension 0.5 %, slack intercept 0.5 % of L0 of docs/theory.md section 7's
 formula, J within 1e-3 of 1 in the isometric state; the measured errors are far smaller and
 the assertions below are as tight as they hold (coarse mesh, window 20-50 ms). The source
 configuration (clamped grips) differs from the 1D law by a real 3D end effect; the optional
@@ -40,7 +40,7 @@ def test_isometric_stress_equals_the_1d_law(homogeneous):
     f, sp, one_d = homogeneous
     P3 = sp.isometric_state()
     assert P3 == pytest.approx(one_d.isometric_stress(), rel=1e-10)        # issue: 1e-3
-    assert P3 / f.P0_kPa == pytest.approx(0.998, abs=5e-4)                 # SPEC section 7
+    assert P3 / f.P0_kPa == pytest.approx(0.998, abs=5e-4)                 # docs/theory.md section 2
     assert sp.problem.lm == pytest.approx(isometric_equilibrium(f.packed())[0], abs=1e-10)
     assert np.abs(sp.problem.gauss_J() - 1.0).max() < 1e-9                 # issue: 1e-3
 
@@ -75,7 +75,7 @@ def test_slack_test_intercept_equals_the_se_extension(homogeneous):
         df = sp.slack_test(dL, hold_s=0.25, check_stability=False)
         rec.append(slack_recovery_time(df, P_iso, 0.01, reference="release").t_recovered_s - 1e-3)
     slope, intercept = np.polyfit(rec, dLs, 1)
-    # SPEC section 7: SE strain ln(1 + P/beta)/alpha at the isometric tension P, of a
+    # docs/theory.md section 2: SE strain ln(1 + P/beta)/alpha at the isometric tension P, of a
     # fraction k/(1+k) of the fibre; equal to (1 - lambda_m,iso)/(1+k) at lambda_f = 1
     P1 = one_d.isometric_stress()
     se_ext = np.log1p(P1 / f.beta_kPa) / f.alpha * f.k / (1 + f.k)
@@ -85,7 +85,7 @@ def test_slack_test_intercept_equals_the_se_extension(homogeneous):
 
 
 def test_isochoric_stretch_documented_deviations():
-    """Clamped grips and the optional isochoric fibre stretch (the defaults before SPEC
+    """Clamped grips and the optional isochoric fibre stretch (the defaults before docs/theory.md
     section 3 chose the full stretch): the deviatoric fibre stress dilates the matrix
     (J ~ 1 + P/(6 k_mv)) and the clamps restrain the ends; measured: isometric -1.2 %,
     load-clamp velocity -0.7 ... -2 % (fast)."""
@@ -105,7 +105,7 @@ def test_isochoric_stretch_documented_deviations():
 def test_clamped_grips_full_stretch_isometric_equals_the_1d_law(typ):
     """With the full fibre stretch the undeformed fibre is the isometric equilibrium even
     with the source's clamped grips: the isometric stress is the 1D law's to solver
-    precision (with SPEC's isochoric stretch it is ~1 % lower, see the test above)."""
+    precision (with the source's isochoric stretch it is ~1 % lower, see the test above)."""
     f = PS[typ]
     sp = fibre_specimen(f, preset="coarse", fibre_stretch="full")
     assert sp.isometric_state() == pytest.approx(HillBundle([f], [1.0]).isometric_stress(), rel=1e-7)

@@ -51,7 +51,7 @@ def test_patch_test_affine_field_is_exact(material, volumetric):
 
 
 def uniaxial_closed_form(lam, mp=PS.matrix, fib=FAST, pfib=None, stretch="full"):
-    """Nominal axial stress (kPa) and lateral stretch of the SPEC law + PE, lateral faces free.
+    """Nominal axial stress (kPa) and lateral stretch of the shipped matrix law + PE, lateral faces free.
 
     W(l1, l2, l3) = a1 exp[a2 (I1~ - 3)] + k/2 (J^2 - 1 - 2 ln J) + psi_PE(lambda_f),
     lambda_f = l3 (``stretch="full"``) or J^(-1/3) l3 (``"isochoric"``),

@@ -186,7 +186,7 @@ def test_compliant_ecm_gets_its_own_material():
     mats, mat_of = sp.problem.materials, sp.problem.mat_of
     assert set(np.unique(mat_of[sp.ecm_elements]).tolist()) == {1} and (mat_of[~sp.ecm_elements] == 0).all()
     assert mats[1].params[0] == pytest.approx(0.1 * mats[0].params[0]) and mats[1].params[2] == mats[0].params[2]
-    # the default ECM is the SPEC matrix itself: one material
+    # the default ECM is the shipped matrix itself: one material
     assert len(bundle_specimen(s, mesh_pixel_um=2.5, n_axial=1, length_um=10.0).problem.materials) == 1
     with pytest.raises(ValueError, match="ecm_shear_factor = -1"):
         bundle_specimen(s, mesh_pixel_um=2.5, n_axial=1, length_um=10.0, ecm_shear_factor=-1.0)

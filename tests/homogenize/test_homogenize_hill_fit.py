@@ -7,7 +7,7 @@ import pytest
 from homogenize.hill_fit import (FitError, fit_hill, hill_power_optimum, hill_stress,
                                  hill_velocity, power_from_points)
 
-# (P0 kPa, Vmax L0/s, kc): fast and slow fibres of SPEC section 2 (Vmax = |rmax|/(1+k))
+# (P0 kPa, Vmax L0/s, kc): fast and slow fibres of docs/theory.md section 2 (Vmax = |rmax|/(1+k))
 CASES = [(145.0, 1.16 / 1.3, 8.53), (130.0, 0.49 / 1.3, 16.02)]
 FRACTIONS = np.array([0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9])
 

@@ -16,7 +16,7 @@ PHI_E, FACTOR = 0.2, 0.5
 
 
 def spec_matrix_stress(lf, alpha_m1_kPa, alpha_m2):
-    """SPEC matrix in incompressible uniaxial stretch, written out (not the package's kernel)."""
+    """shipped matrix in incompressible uniaxial stretch, written out (not the package's kernel)."""
     i1 = lf ** 2 + 2.0 / lf
     return 2.0 * alpha_m1_kPa * alpha_m2 * math.exp(alpha_m2 * (i1 - 3.0)) * (lf - lf ** -2)
 

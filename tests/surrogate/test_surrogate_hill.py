@@ -1,4 +1,4 @@
-"""The Hill law kernels against SPEC formulas written out independently here."""
+"""The Hill law kernels against the law's formulas (docs/theory.md section 1) written out independently here."""
 import math
 
 import numpy as np
@@ -13,7 +13,7 @@ TYPES = ["fast", "slow"]
 
 
 def spec_fl(lm, f):
-    """f_l exactly as SPEC section 1 writes it."""
+    """f_l exactly as docs/theory.md section 1 writes it."""
     lo, lmin = f.lambda_opt, f.lambda_min
     if lm <= lmin:
         return 0.0
@@ -79,7 +79,7 @@ def test_se_pe_activation(t):
 
 @pytest.mark.parametrize("t, lm_expect", [("fast", 0.903), ("slow", 0.902)])
 def test_isometric_equilibrium_spec7(t, lm_expect):
-    """SPEC 7: P_SE(lambda_s) = P0 f_l(lambda_m) at lambda_f = 1, solved independently."""
+    """docs/theory.md section 5: P_SE(lambda_s) = P0 f_l(lambda_m) at lambda_f = 1, solved independently."""
     f = PS[t]
     k = f.k
     g = lambda lm: spec_pse(((1 + k) - lm) / k, f) - f.P0_kPa * spec_fl(lm, f)
@@ -89,7 +89,7 @@ def test_isometric_equilibrium_spec7(t, lm_expect):
     assert lm == pytest.approx(lm_expect, abs=6e-4)
     assert s / f.P0_kPa == pytest.approx(0.998, abs=5e-4)
     assert s == pytest.approx(f.P0_kPa * spec_fl(lm_ref, f), rel=1e-12)
-    # SE strain and the shortening that drops tension to zero (SPEC 7: ~7.5 % / 7.6 %)
+    # SE strain and the shortening that drops tension to zero (docs/theory.md section 2: ~7.5 % / 7.6 %)
     ls = (1 + k - lm) / k
     assert ls - 1 == pytest.approx(math.log1p(s / f.beta_kPa) / f.alpha, rel=1e-12)
     assert k / (1 + k) * (ls - 1) == pytest.approx({"fast": 0.075, "slow": 0.076}[t], abs=1.5e-3)
